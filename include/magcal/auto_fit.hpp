@@ -5,10 +5,12 @@
 
 #include <Eigen/Core>
 #include <cmath>
+#include <limits>
 
 #include "magcal/als.hpp"
 #include "magcal/baselines.hpp"
 #include "magcal/coverage.hpp"
+#include "magcal/detail/jacobi.hpp"
 #include "magcal/detail/method_common.hpp"
 #include "magcal/fit.hpp"
 #include "magcal/li_griffiths.hpp"
@@ -27,7 +29,23 @@ struct AutoSettings {
   /// noise estimate): ErrorCode::degenerate instead of a 3-D calibration
   /// that the samples do not determine.
   bool refuse_planar = true;
+  /// Refinements whose Sampson cost is within this many noise variances of
+  /// the smallest are taken as equally good fits, and the most isotropic of
+  /// them is kept (16.9: the 95 % quantile of chi^2 with 9 degrees of freedom).
+  double equivalent_cost = 16.9;
 };
+
+namespace detail {
+
+/// sqrt(largest / smallest eigenvalue) of G^T G: 1 for a sphere.
+template <class Scalar>
+Scalar calibration_condition(const Calibration<Scalar>& c) {
+  Vector3<Scalar> w = Vector3<Scalar>::Zero();
+  jacobi_eigen<Scalar, 3>(Matrix3<Scalar>(c.G.transpose() * c.G), w, nullptr);
+  return w[0] > 0 ? std::sqrt(w[2] / w[0]) : std::numeric_limits<Scalar>::infinity();
+}
+
+}  // namespace detail
 
 /// Everything the auto pipeline computed on the way.
 template <class Scalar>
@@ -51,8 +69,11 @@ struct AutoFit {
 ///     solve Li-Griffiths (li_griffiths.hpp), the
 ///     ellipsoid-specific one that never fails on non-degenerate data;
 ///  2. refine (refine.hpp, Sampson distance) from each start that is a real
-///     ellipsoid and keep the refinement with the smallest cost (both starts
-///     almost always reach the same minimum; two guard against one bad start);
+///     ellipsoid (ALS, Li-Griffiths, and the sphere fit); among the
+///     refinements whose cost is within `equivalent_cost` noise variances of
+///     the smallest, keep the one with the most isotropic G (on well-covered
+///     data all starts reach the same minimum; on thin data the cost is flat
+///     along the undetermined directions and this picks the simplest fit);
 ///  3. if no refinement succeeds, fall back to the best algebraic fit, then to
 ///     the sphere fit.
 /// Chosen by measurement (bench/methods_accuracy.cpp, docs/methods.md).
@@ -83,18 +104,57 @@ Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const Auto
       out.has_li_griffiths = true;
     }
   }
-  const Calibration<Scalar>* starts[2] = {out.has_als ? &out.als : nullptr,
-                                          out.has_li_griffiths ? &out.li_griffiths : nullptr};
-  const char* names[2] = {"als", "li-griffiths"};
-  for (int i = 0; i < 2; ++i) {
+  // The sphere is a third start: isotropic, it never fails on
+  // non-degenerate data, and on thin data it keeps the refinement near the
+  // simplest shape the samples allow.
+  Calibration<Scalar> sphere;
+  bool has_sphere = false;
+  {
+    const auto sp = fit_sphere(cs.value(), set.fit);
+    if (sp) {
+      sphere = sp->calibration;
+      has_sphere = true;
+    }
+  }
+  const Calibration<Scalar>* starts[3] = {out.has_als ? &out.als : nullptr,
+                                          out.has_li_griffiths ? &out.li_griffiths : nullptr,
+                                          has_sphere ? &sphere : nullptr};
+  const char* names[3] = {"als", "li-griffiths", "sphere"};
+  RefineResult<Scalar> refined[3];
+  bool ok[3] = {false, false, false};
+  int best = -1;
+  for (int i = 0; i < 3; ++i) {
     if (!starts[i]) continue;
     const auto r = refine(X, *starts[i], set.refine);
     if (!r) continue;
-    if (!out.has_refined || r->cost < out.refined.cost) {
-      out.refined = r.value();
-      out.has_refined = true;
-      out.start = names[i];
+    refined[i] = r.value();
+    ok[i] = true;
+    if (best < 0 || refined[i].cost < refined[best].cost) best = i;
+  }
+  if (best >= 0) {
+    // Where the samples determine the calibration, every start reaches the
+    // same minimum. Where they do not (thin data: a vehicle that barely
+    // tilts), the cost is flat along the undetermined directions and the
+    // smallest cost is as much noise as signal: among the refinements whose
+    // cost is within the 95 % quantile of chi^2 with 9 degrees of freedom
+    // (16.9 sigma^2) of the smallest, keep the most isotropic G (smallest
+    // condition of G^T G) -- the simplest calibration the data allow. Sees
+    // only the samples, never a truth.
+    const Scalar sigma2 = refined[best].sigma2;
+    const Scalar limit = refined[best].cost + set.equivalent_cost * sigma2;
+    int pick = best;
+    Scalar pick_cond = detail::calibration_condition(refined[best].calibration);
+    for (int i = 0; i < 3; ++i) {
+      if (!ok[i] || i == best || !(refined[i].cost <= limit)) continue;
+      const Scalar ci = detail::calibration_condition(refined[i].calibration);
+      if (ci < pick_cond) {
+        pick = i;
+        pick_cond = ci;
+      }
     }
+    out.refined = refined[pick];
+    out.has_refined = true;
+    out.start = names[pick];
   }
   if (out.has_refined) {
     out.report = detail::method_report(out.refined.calibration, out.refined.n);

@@ -8,7 +8,7 @@ header-only C++ library, bound with pybind11; this package adds a NumPy API,
 a command-line tool (``magcal fit``, ``magcal demo``) and plots.
 
 >>> import magcal
->>> cal = magcal.fit(samples)                 # (N, 3) raw samples, the paper's GA
+>>> cal = magcal.fit(samples)                 # (N, 3) raw samples, method="auto"
 >>> calibrated = cal.apply(samples)           # |calibrated| ~ 1
 >>> magcal.heading(calibrated, accel)         # tilt-compensated heading, degrees
 """
@@ -24,7 +24,7 @@ import os as _os
 # the extension (and with it libgomp) loads; an explicit setting wins.
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from ._errors import CalibrationError  # noqa: E402
+from ._errors import CalibrationError, CalibrationWarning  # noqa: E402
 from ._core import GaSettings, __version__  # noqa: E402
 from ._calibration import Calibration  # noqa: E402
 from ._fit import fit, methods  # noqa: E402
@@ -34,6 +34,7 @@ from ._heading import heading  # noqa: E402
 __all__ = [
     "Calibration",
     "CalibrationError",
+    "CalibrationWarning",
     "GaSettings",
     "__version__",
     "fit",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["CalibrationError"]
+__all__ = ["CalibrationError", "CalibrationWarning"]
 
 
 class CalibrationError(ValueError):
@@ -23,3 +23,14 @@ class CalibrationError(ValueError):
 
     def __reduce__(self):  # keeps `code` through pickling (e.g. multiprocessing)
         return (type(self), (str(self), self.code))
+
+
+class CalibrationWarning(UserWarning):
+    """A calibration was returned, but the samples do not determine it fully.
+
+    Issued when the samples span a single plane (a rotation about one axis,
+    a vehicle that barely tilts): the calibration's ``diagnostics["verdict"]``
+    is ``"degenerate"`` and ``diagnostics["reason"]`` says what to record
+    instead. Turn it into an error with
+    ``warnings.simplefilter("error", magcal.CalibrationWarning)``.
+    """

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import operator
+import warnings
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, Callable, Dict, Mapping, Optional, Tuple
@@ -21,6 +22,7 @@ import numpy as np
 
 from . import _core
 from ._calibration import Calibration
+from ._errors import CalibrationError, CalibrationWarning
 
 #: GaSettings fields that fit(method="ga") accepts as options (seed is fit's
 #: own argument). tests/python/test_stubs.py checks this against the binding.
@@ -133,6 +135,32 @@ def _plane_diagnostics(report: _core.FitReport) -> Diagnostics:
     }
 
 
+def _planar_reason(samples: Any, dtype: str) -> Optional[str]:
+    """check_not_planar's sentence if the samples span a single plane, else None.
+
+    The C++ check (coverage.hpp) compares the thickness of the sample cloud
+    with the ALS noise estimate; it runs on J^T J (no second pass over the
+    samples beyond the accumulation). Methods that refuse such samples
+    (fit_method's refuse_planar) never get here.
+    """
+    try:
+        _core.fit_method(samples, "sphere", refuse_planar=True, dtype=dtype)
+    except CalibrationError as e:
+        return str(e) if e.code == "degenerate" else None
+    return None
+
+
+def _flag_planar(samples: Any, dtype: str, diag: Diagnostics) -> None:
+    """Verdict "degenerate", the reason and a CalibrationWarning for samples
+    that span a single plane (the plane and ga methods fit them anyway)."""
+    reason = _planar_reason(samples, dtype)
+    if reason is None:
+        return
+    diag["verdict"] = "degenerate"
+    diag["reason"] = reason
+    warnings.warn(reason, CalibrationWarning, stacklevel=4)
+
+
 # ----------------------------------------------------------------- methods
 
 
@@ -148,7 +176,9 @@ def _run_plane(
     normal = _plane_option(opts["plane"])
     path = _path_option(opts["path"])
     report = _core.fit_plane(samples, normal, field=field, path=path, dtype=dtype)
-    return report, {"path": path, **_plane_diagnostics(report)}
+    diag: Diagnostics = {"path": path, **_plane_diagnostics(report)}
+    _flag_planar(samples, dtype, diag)
+    return report, diag
 
 
 def _ga_settings(opts: Dict[str, Any], seed: int) -> _core.GaSettings:
@@ -190,6 +220,7 @@ def _run_ga(
     diag["ga_evaluations"] = int(report.ga_evaluations)
     diag["ga_best_fitness"] = _number(report.ga_fitness)
     diag["fitness_history"] = [_number(v) for v in report.fitness_history]
+    _flag_planar(samples, dtype, diag)
     return report, diag
 
 
@@ -309,14 +340,24 @@ def _run_ga_scale_free(
 
 @_method(
     "auto",
-    "ALS and Li-Griffiths starts refined geometrically (Sampson), with a coverage verdict",
-    {**ALS_OPTIONS, **REFINE_OPTIONS, "refuse_planar": True, "diagnose": True},
+    "the default: ALS and Li-Griffiths starts refined geometrically (Sampson), with a coverage verdict",
+    {**ALS_OPTIONS, **REFINE_OPTIONS, "refuse_planar": False, "diagnose": True},
 )
 def _run_auto(
     samples: Any, opts: Dict[str, Any], field: float, seed: int, dtype: str
 ) -> Tuple[_core.FitReport, Diagnostics]:
     del seed  # deterministic
-    return _run_method("auto", samples, opts, field, dtype)
+    report, diag = _run_method("auto", samples, opts, field, dtype)
+    if diag.get("verdict") == "degenerate":
+        # Single-plane samples (refuse_planar=False): the refined fit is
+        # returned, valid near the recorded attitudes only; say so loudly.
+        diag["reason"] = (
+            f"{diag.get('reason', 'degenerate samples')}. The calibration returned is the best 3-D fit, "
+            "determined only near the recorded attitudes (e.g. level heading on a turntable, small tilts "
+            "for a vehicle): do not trust it at other attitudes"
+        )
+        warnings.warn(diag["reason"], CalibrationWarning, stacklevel=4)
+    return report, diag
 
 
 # ----------------------------------------------------------------- fit()
@@ -341,7 +382,7 @@ def _field(field: Any) -> float:
 
 def fit(
     samples: Any,
-    method: str = "ga",
+    method: str = "auto",
     *,
     field: Optional[float] = None,
     seed: int = 0,
@@ -389,7 +430,7 @@ samples : array_like, shape (N, 3)
     Raw samples, one per row, N >= 10, recorded while rotating the sensor
     through many orientations. float32 and float64 arrays are read in place
     in any memory order or slicing; integers are converted to float64.
-method : str
+method : str, default "auto"
     One of:
 
 {method_lines}
@@ -459,11 +500,20 @@ dtype : {{"float64", "float32"}}
             Known noise std in input units; <= 0 estimates it.
         als_max_evaluations : int, default {ALS_OPTIONS["als_max_evaluations"]}
 
-    ``method="auto"``
-        The ALS and refinement options above, refuse_planar, and
+    ``method="auto"`` (the default; the most accurate in
+    docs/benchmarks.md, "Accuracy")
+        The ALS and refinement options above, and
+        refuse_planar : bool, default False
+            False: samples that span a single plane (a turntable, a vehicle
+            that barely tilts) still get the refined fit, valid only near
+            the recorded attitudes, with verdict "degenerate", a reason and a
+            CalibrationWarning. True: CalibrationError (code "degenerate").
         diagnose : bool, default True
             The verdict ("good", "poor coverage", "degenerate", "poor fit")
             and an actionable reason in the diagnostics.
+
+    ``method="plane"`` and ``"ga"`` fit single-plane samples as asked, but
+    set verdict "degenerate" and the reason and issue a CalibrationWarning.
 
 Returns
 -------
@@ -473,9 +523,15 @@ Calibration
     plane_normal and lambda (input units) for plane methods, and for the GA
     fitness_history (best fitness per generation), ga_evaluations,
     ga_best_fitness, ga_settings; ``refined`` for the fit_method methods;
-    with diagnose, ``verdict``, ``reason``, flatness, thickness, cells_hit,
+    with diagnose (auto's default), ``verdict``, ``reason``, flatness, thickness, cells_hit,
     cells_total, residual_rms, residual_relative, radius, noise_sigma,
     condition, disagreement, heading_rms_deg).
+
+Warns
+-----
+CalibrationWarning
+    When a calibration is returned for samples that span a single plane
+    (verdict "degenerate"): it is determined only near the recorded attitudes.
 
 Raises
 ------
@@ -489,11 +545,12 @@ ValueError, TypeError
 
 Examples
 --------
->>> cal = magcal.fit(samples)                          # the paper's GA, Table 1
->>> cal = magcal.fit(samples, preset="fast", field=48.5)
+>>> cal = magcal.fit(samples)                # method="auto"
+>>> cal.diagnostics["verdict"], cal.diagnostics["reason"]
+('good', 'good: 26 of 26 direction cells hit, ...')
+>>> cal = magcal.fit(samples, "ga")          # the paper's GA, Table 1
+>>> cal = magcal.fit(samples, "ga", preset="fast", field=48.5)
 >>> cal = magcal.fit(samples, "plane", plane=(0, 0, 1))
->>> cal = magcal.fit(samples, "auto"); cal.diagnostics["verdict"]
-'good'
 """
 
 

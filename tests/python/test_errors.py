@@ -29,9 +29,9 @@ CASES = {
         dict(samples=np.c_[_t, _z, _t**2 + _z**2], method="plane", plane=(1, 0, 0)),  # a paraboloid
         "no positive eigenvalue for this plane (Eq. 21)",
     ),
-    "invalid_argument": (dict(samples=_u, population=1), "invalid argument: population must be at least 2"),
+    "invalid_argument": (dict(samples=_u, method="ga", population=1), "invalid argument: population must be at least 2"),
     "numerical_range": (
-        dict(samples=_u * 1e20, dtype="float32"),
+        dict(samples=_u * 1e20, method="ga", dtype="float32"),
         "numerical range exceeded: the sums of fourth powers overflow",
     ),
 }

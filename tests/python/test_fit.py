@@ -41,8 +41,8 @@ def test_noisy_truth_is_recovered(noisy, method, path):
 
 def test_field_scales_the_calibration(noisy):
     X, truth = noisy
-    one = magcal.fit(X, preset="fast")
-    ut = magcal.fit(X, preset="fast", field=48.5)
+    one = magcal.fit(X, "ga", preset="fast")
+    ut = magcal.fit(X, "ga", preset="fast", field=48.5)
     assert ut.field == 48.5
     np.testing.assert_allclose(ut.G, 48.5 * one.G, rtol=1e-12)
     np.testing.assert_allclose(ut.b, one.b, rtol=1e-12)
@@ -54,7 +54,7 @@ def test_field_scales_the_calibration(noisy):
 
 def test_result_shape_and_diagnostics(noisy):
     X, _ = noisy
-    cal = magcal.fit(X, preset="fast")
+    cal = magcal.fit(X, "ga", preset="fast")
     assert cal.method == "ga"
     assert cal.G.shape == (3, 3) and cal.b.shape == (3,) and cal.G.dtype == np.float64
     assert np.all(np.tril(cal.G, -1) == 0), "G is upper triangular"
@@ -85,7 +85,7 @@ def test_plane_method_diagnostics(noisy):
 
 
 def test_paper_preset_is_table_1(wagonwheel):
-    cal = magcal.fit(wagonwheel)  # method="ga", preset="paper" by default
+    cal = magcal.fit(wagonwheel, "ga")  # preset="paper" by default
     s = cal.diagnostics["ga_settings"]
     assert (s["generations"], s["population"], s["crossover"], s["mutation"], s["temperature"]) == (
         400,
@@ -100,7 +100,7 @@ def test_paper_preset_is_table_1(wagonwheel):
 
 def test_ga_options_override_the_preset(noisy):
     X, _ = noisy
-    cal = magcal.fit(X, population=30, generations=7, crossover=0.5, mutation=0.1, temperature=5, tournament=3)
+    cal = magcal.fit(X, "ga", population=30, generations=7, crossover=0.5, mutation=0.1, temperature=5, tournament=3)
     s = cal.diagnostics["ga_settings"]
     assert (s["population"], s["generations"], s["crossover"], s["mutation"], s["temperature"], s["tournament"]) == (
         30,
@@ -116,11 +116,11 @@ def test_ga_options_override_the_preset(noisy):
 
 def test_seed_determines_the_result(noisy):
     X, _ = noisy
-    a = magcal.fit(X, preset="fast", seed=5)
-    b = magcal.fit(X, preset="fast", seed=5)
+    a = magcal.fit(X, "ga", preset="fast", seed=5)
+    b = magcal.fit(X, "ga", preset="fast", seed=5)
     assert a == b
     assert a.diagnostics["seed"] == 5 and a.diagnostics["ga_settings"]["seed"] == 5
-    big = magcal.fit(X, preset="fast", seed=2**64 - 1)
+    big = magcal.fit(X, "ga", preset="fast", seed=2**64 - 1)
     assert big.diagnostics["seed"] == 2**64 - 1
 
 
@@ -168,7 +168,7 @@ def test_docstring_states_the_cpp_defaults():
 def test_bad_arguments(noisy, kwargs, exc, words):
     X, _ = noisy
     with pytest.raises(exc) as info:
-        magcal.fit(X, **kwargs)
+        magcal.fit(X, **{"method": "ga", **kwargs})
     assert words in str(info.value)
     assert not isinstance(info.value, magcal.CalibrationError)
 
@@ -199,7 +199,7 @@ def test_bad_arguments(noisy, kwargs, exc, words):
 def test_out_of_range_options_are_core_errors(noisy, kwargs, words):
     X, _ = noisy
     with pytest.raises(magcal.CalibrationError) as info:
-        magcal.fit(X, **kwargs)
+        magcal.fit(X, **{"method": "ga", **kwargs})
     assert info.value.code == "invalid_argument"
     assert str(info.value) == f"invalid argument: {words}"
 
@@ -219,5 +219,5 @@ def test_ga_settings_binding():
 
 def test_large_offset_and_raw_count_scale():
     X, truth = synth.make(1500, seed=9, scale=2000.0, offset=(40.0, -25.0, 60.0), noise=0.005)
-    cal = magcal.fit(X, preset="fast")
+    cal = magcal.fit(X, "ga", preset="fast")
     assert_recovers(cal, truth, b_tol=5e-3, h_tol=2e-2)

@@ -1,0 +1,147 @@
+"""auto as the default, single-plane samples, the uncertainty prediction, and
+the accuracy benchmark bench/accuracy.py (its smallest run, end to end)."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import magcal
+
+ROOT = Path(__file__).resolve().parents[2]
+BENCH = ROOT / "bench" / "accuracy.py"
+
+
+def _bench():
+    spec = importlib.util.spec_from_file_location("magcal_accuracy_bench", BENCH)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses need the module registered
+    spec.loader.exec_module(mod)
+    return mod
+
+
+A = _bench()
+CASE = {c.name: c for c in A.CASES}
+
+
+def _turntable(n=1000, noise=0.01, seed=5):
+    """A level turntable: yaw only, the synthetic distortion of the bench."""
+    rng = np.random.default_rng(seed)
+    R = A.rot_ypr(2 * np.pi * rng.random(n), np.zeros(n), np.zeros(n))
+    u = np.einsum("nji,j->ni", R, A.field_ned())
+    K, b = A.default_K(), A.DEFAULT_B
+    return u @ K.T + b + noise * rng.normal(size=(n, 3)), K, b
+
+
+def test_auto_is_the_default(noisy):
+    X, truth = noisy
+    cal = magcal.fit(X)
+    assert cal.method == "auto"
+    assert cal.diagnostics["verdict"] == "good", cal.diagnostics["reason"]
+    assert np.linalg.norm(cal.b - truth.b) < 3 * truth.noise
+
+
+def test_plane_and_ga_flag_single_plane_samples():
+    X, _, _ = _turntable()
+    for method, opts in (("plane", {}), ("ga", {"preset": "fast"})):
+        with pytest.warns(magcal.CalibrationWarning, match="span only a plane"):
+            cal = magcal.fit(X, method, **opts)
+        assert cal.diagnostics["verdict"] == "degenerate"
+        assert "rotate" in cal.diagnostics["reason"] or "tilt" in cal.diagnostics["reason"]
+
+
+def test_plane_and_ga_say_nothing_on_good_samples(noisy):
+    X, _ = noisy
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", magcal.CalibrationWarning)
+        for method, opts in (("plane", {}), ("ga", {"preset": "fast"})):
+            assert "verdict" not in magcal.fit(X, method, **opts).diagnostics
+
+
+def test_auto_on_a_turntable_warns_and_holds_at_level():
+    X, K, b = _turntable()
+    with pytest.warns(magcal.CalibrationWarning):
+        cal = magcal.fit(X)
+    d = cal.diagnostics
+    assert d["verdict"] == "degenerate"
+    assert "span only a plane" in d["reason"] and "recorded attitudes" in d["reason"]
+    # Level heading (the attitudes the turntable covers) is determined.
+    e = A.heading_errors(np.asarray(cal.G), np.asarray(cal.b), K, b, A.test_attitudes(0.0))
+    assert np.sqrt(np.mean(e**2)) < 1.0
+    with pytest.raises(magcal.CalibrationError) as info:
+        magcal.fit(X, refuse_planar=True)
+    assert info.value.code == "degenerate"
+
+
+def test_auto_beats_the_paper_at_small_tilt_in_the_covered_range():
+    # +-5 deg of tilt, 1 % noise: thickness ~2.5 x noise, flagged degenerate,
+    # yet auto's heading within +-5 deg beats the paper's GA and the
+    # algebraic fits (medians over seeds).
+    c = CASE["tilt5"]
+    R = A.test_attitudes(c.test_tilt)
+    err = {"auto": [], "ga": [], "li-griffiths": []}
+    for seed in range(5):
+        X, K, b = A.make_samples(c, 1000, 0.01, seed)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", magcal.CalibrationWarning)
+            for m in err:
+                cal = magcal.fit(X, m, **({"preset": "fast"} if m == "ga" else {}))
+                e = A.heading_errors(np.asarray(cal.G), np.asarray(cal.b), K, b, R)
+                err[m].append(np.sqrt(np.mean(e**2)))
+    med = {m: float(np.median(v)) for m, v in err.items()}
+    assert med["auto"] < min(med["ga"], med["li-griffiths"]), med
+
+
+@pytest.mark.parametrize("case", ["full", "cap70", "tilt20"])
+def test_predicted_heading_error_matches_measured_within_1_5(case):
+    # The prediction (diagnostics heading_rms_deg, uncertainty.hpp) is the RMS
+    # heading error over yaw x roll, pitch in {-30, 0, 30} deg at 60 deg dip;
+    # measured over the same attitudes against the truth, RMS over seeds.
+    c = CASE[case]
+    R = A.test_attitudes(30.0, tilt_steps=3)
+    pred, meas = [], []
+    for seed in range(12):
+        X, K, b = A.make_samples(c, 1000, 0.01, 100 + seed)
+        cal = magcal.fit(X)
+        pred.append(cal.diagnostics["heading_rms_deg"])
+        e = A.heading_errors(np.asarray(cal.G), np.asarray(cal.b), K, b, R)
+        meas.append(np.sqrt(np.mean(e**2)))
+    ratio = np.sqrt(np.mean(np.square(meas))) / np.sqrt(np.mean(np.square(pred)))
+    assert 1 / 1.5 < ratio < 1.5, (ratio, np.mean(meas), np.mean(pred))
+
+
+def test_heading_error_metric_is_zero_for_the_truth_up_to_rotation():
+    c = CASE["tilt20"]
+    X, K, b = A.make_samples(c, 300, 0.01, 1)
+    Q = A.rot_ypr(np.array([0.3]), np.array([-0.2]), np.array([0.1]))[0]
+    G = Q @ np.linalg.inv(K)  # any rotation of the true G: not observable
+    e = A.heading_errors(G, b, K, b, A.test_attitudes(20.0))
+    assert np.max(np.abs(e)) < 1e-9
+    e = A.heading_errors(np.linalg.inv(K), b + 0.05, K, b, A.test_attitudes(20.0))
+    assert np.max(np.abs(e)) > 1.0
+
+
+def test_benchmark_quick_run_end_to_end(tmp_path):
+    md = tmp_path / "bench.md"
+    md.write_text("# Benchmarks\n\n## Accuracy\n\nold\n\n## Other\n\nkept\n")
+    out = subprocess.run(
+        [sys.executable, str(BENCH), "--quick", "--jobs", "1", "--markdown", str(md), "--plots", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert out.returncode == 0, out.stderr
+    text = md.read_text()
+    assert "old" not in text and "## Other\n\nkept" in text
+    for case in CASE:
+        assert f"| {case} (+-" in text
+    assert "| full (+-60) | **auto** |" in text
+    assert "### Targets" in text
+    for png in ("accuracy_heading.png", "accuracy_vs_n.png"):
+        assert (tmp_path / png).stat().st_size > 1000
