@@ -77,14 +77,17 @@ CASES: Tuple[Case, ...] = (
 )
 
 #: (label, method, options). "ga" is the paper's method with Table 1 settings.
+#: The fit_method methods refuse single-plane samples by default
+#: (refuse_planar); here they fit them, so that every method is scored on
+#: every run (plane, ga and auto fit them by default and flag them).
 METHODS: Tuple[Tuple[str, str, Dict], ...] = (
-    ("minmax", "minmax", {}),
-    ("sphere", "sphere", {}),
+    ("minmax", "minmax", {"refuse_planar": False}),
+    ("sphere", "sphere", {"refuse_planar": False}),
     ("plane", "plane", {}),  # the paper's Eq. 21 on the fixed plane (0, 0, 1)
-    ("li-griffiths", "li-griffiths", {}),
-    ("als", "als", {}),
+    ("li-griffiths", "li-griffiths", {"refuse_planar": False}),
+    ("als", "als", {"refuse_planar": False}),
     ("ga", "ga", {}),
-    ("ga-scale-free", "ga-scale-free", {}),
+    ("ga-scale-free", "ga-scale-free", {"refuse_planar": False}),
     ("auto", "auto", {}),
 )
 QUICK_METHODS = METHODS
@@ -274,8 +277,10 @@ def load_real(data: Path, name: str, folder: str, file: str):
     elif name == "rasteiro":
         # Axis remap of the README (TestScript.m): m_abb = (-my, mx, -mz); row 0 is all zeros.
         X = np.stack([-X[:, 1], X[:, 0], -X[:, 2]], axis=1)
+        # The README's check: m_abb = R(q) m_world + b and R(q)^T acc_abb = g up,
+        # so R(q) maps world to sensor: sensor to world is R(q)^T.
         q = np.loadtxt(ref, delimiter=",", skiprows=1, usecols=(1, 2, 3, 4))
-        R = quat_to_R(q)
+        R = quat_to_R(q).transpose(0, 2, 1)
         keep = np.any(X != 0, axis=1)
         X, R = X[keep], R[keep]
     elif name == "repoimu":
@@ -367,20 +372,20 @@ def summarise(syn: List[Dict], real: List[Dict], labels: Sequence[str], meta: st
     out.append("")
     out.append("### Synthetic data: per case (median over noise x N x seeds)")
     out.append("")
-    out.append("`heading` is the RMS heading error over the case's test attitudes, `max` the median of the per-run")
-    out.append("maximum; `bias` = |b - b_true| / field; `shape` = |G^T G - H|_F / |H|_F; `fails` = runs without a")
-    out.append("calibration (the core refused); `ms` = median wall time of one `magcal.fit` call.")
+    out.append("`heading` is the RMS heading error over the case's test attitudes (a failed run counts as infinite),")
+    out.append("`max`, `bias` = |b - b_true| / field and `shape` = |G^T G - H|_F / |H|_F are medians over the successful")
+    out.append("runs; `fails` = runs without a calibration (the core refused); `ms` = median wall time of one `magcal.fit`.")
     out.append("")
     out.append("| case (test tilt) | method | heading deg | max deg | bias | shape | fails | ms |")
     out.append("|---|---|---:|---:|---:|---:|---:|---:|")
     for c in cases:
         rows = [r for r in syn if r["case"] == c.name]
         nrun = len({(r["noise"], r["n"], r["seed"]) for r in rows})
-        best = min(med([r["heading_rms"] for r in rows if r["method"] == m and "heading_rms" in r]) for m in labels)
+        best = min(med([r.get("heading_rms", math.inf) for r in rows if r["method"] == m]) for m in labels)
         for m in labels:
             rr = [r for r in rows if r["method"] == m]
             ok = [r for r in rr if "heading_rms" in r]
-            h = med([r["heading_rms"] for r in ok])
+            h = med([r.get("heading_rms", math.inf) for r in rr])
             name = f"**{m}**" if m == "auto" else m
             hs = fmt(h)
             if math.isfinite(h) and h == best:
@@ -423,8 +428,18 @@ def summarise(syn: List[Dict], real: List[Dict], labels: Sequence[str], meta: st
                     cells.append(s)
                 out.append(f"| {c.name} | {100 * noise:g} % | {n} | " + " | ".join(cells) + f" | {fmt(ratio)} |")
     for c in cases:
+        rows = [r for r in syn if r["case"] == c.name]
+        per = {m: med([r.get("heading_rms", math.inf) for r in rows if r["method"] == m]) for m in labels}
+        bm = min(per, key=lambda m: per[m])
+        ratio = per["auto"] / per[bm] if per[bm] > 0 else math.nan
+        S.checks.append(
+            (f"{c.name}: auto's median heading error the lowest within 2 %", ratio <= 1.02,
+             f"auto {fmt(per['auto'])} deg, best other {fmt(min(v for m, v in per.items() if m != 'auto'))} deg")
+        )
         r = worst_ratio.get(c.name, math.nan)
-        S.checks.append((f"auto lowest heading error within 2 % on {c.name}", r <= 1.02, f"worst auto/best {fmt(r, 4)}"))
+        S.checks.append(
+            (f"{c.name}: ... in every configuration (noise, N; median over seeds)", r <= 1.02, f"worst auto / best {fmt(r, 3)}")
+        )
     # Scale-free GA vs paper GA on partial coverage (per configuration medians).
     for c in cases:
         if not c.partial:
@@ -441,8 +456,13 @@ def summarise(syn: List[Dict], real: List[Dict], labels: Sequence[str], meta: st
                 total += 1
                 wins += a < p
                 worst = max(worst, a / p if p > 0 else math.inf)
+        a = med([r.get("heading_rms", math.inf) for r in rows if r["method"] == "ga-scale-free"])
+        p = med([r.get("heading_rms", math.inf) for r in rows if r["method"] == "ga"])
         S.checks.append(
-            (f"ga-scale-free beats ga on {c.name}", wins == total, f"{wins}/{total} configurations, worst ratio {fmt(worst, 3)}")
+            (f"{c.name}: ga-scale-free's median heading error below ga's", a < p, f"{fmt(a)} vs {fmt(p)} deg")
+        )
+        S.checks.append(
+            (f"{c.name}: ... in every configuration", wins == total, f"{wins}/{total} configurations, worst ratio {fmt(worst, 3)}")
         )
     if real:
         sets = list(dict.fromkeys(r["set"] for r in real))
@@ -473,7 +493,7 @@ def summarise(syn: List[Dict], real: List[Dict], labels: Sequence[str], meta: st
                 + f" | {fmt(ratio, 4)} | {verdict} |"
             )
             S.checks.append(
-                (f"auto norm spread lowest within 0.5 % on {s}", ratio <= 1.005,
+                (f"{s}: auto's calibrated-norm spread the lowest within 0.5 % (relative)", ratio <= 1.005,
                  f"auto {fmt(vals.get('auto', math.nan), 4)} %, best {fmt(best, 4)} %, ratio {fmt(ratio, 4)}")
             )
         ref_sets = [s for s in sets if any("heading_rms" in r for r in real if r["set"] == s)]
@@ -611,7 +631,7 @@ def write_markdown(path: Path, body: str) -> None:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="smoke run: one seed, N = 200, 1 %% noise, two real sets")
-    ap.add_argument("--seeds", type=int, default=None, help="seeds per configuration (default 5, quick 1)")
+    ap.add_argument("--seeds", type=int, default=None, help="seeds per configuration (default 10, quick 1)")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--cases", default=None, help="comma-separated subset of " + ",".join(c.name for c in CASES))
     ap.add_argument("--data", default=None, help="the shared data folder (default: found next to the repository)")
@@ -623,7 +643,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     import magcal
 
-    seeds = a.seeds if a.seeds is not None else (1 if a.quick else 5)
+    seeds = a.seeds if a.seeds is not None else (1 if a.quick else 10)
     noises = (0.01,) if a.quick else (0.005, 0.01, 0.02)
     sizes = (200,) if a.quick else (200, 1000, 5000)
     cases = CASES

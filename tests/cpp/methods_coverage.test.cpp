@@ -7,9 +7,11 @@
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <string>
+#include <vector>
 
 #include <magcal/methods.hpp>
 
@@ -199,4 +201,34 @@ TEST_CASE("fit_method: names, options, auto", "[methods]") {
   CHECK(run->has_refined);
   CHECK(run->has_als);
   CHECK(run->has_li_griffiths);
+}
+
+TEST_CASE("auto keeps the most isotropic of equivalent refinements on thin data", "[methods]") {
+  // A vehicle tilting +-5 deg: the cost is flat along the undetermined
+  // directions; the smallest-cost refinement is often far off, the most
+  // isotropic one within the noise of it is not. Heading scored over the
+  // recorded tilt range (+-5 deg), median over seeds.
+  HeadingTestSettings hs;
+  hs.max_tilt_deg = 5;
+  hs.tilt_steps = 5;
+  AutoSettings as;
+  as.refuse_planar = false;
+  AutoSettings smallest = as;
+  smallest.equivalent_cost = 0;  // the smallest cost only
+  std::vector<double> e_pick, e_min;
+  for (std::uint64_t seed = 1; seed <= 7; ++seed) {
+    const auto c = make(Coverage::vehicle, 1000, 0.01, seed, 0, 5);
+    const auto a = run_auto<double>(c.X, as);
+    const auto m = run_auto<double>(c.X, smallest);
+    REQUIRE(a.ok());
+    REQUIRE(m.ok());
+    CHECK(a->refined.cost <= m->refined.cost + as.equivalent_cost * m->refined.sigma2);
+    e_pick.push_back(heading_rms_error(a->report.calibration, methods_test::truth(c), hs));
+    e_min.push_back(heading_rms_error(m->report.calibration, methods_test::truth(c), hs));
+  }
+  std::sort(e_pick.begin(), e_pick.end());
+  std::sort(e_min.begin(), e_min.end());
+  INFO("median heading error, picked " << e_pick[3] << " deg, smallest cost " << e_min[3] << " deg");
+  CHECK(e_pick[3] < 1.5);
+  CHECK(e_pick[3] <= e_min[3]);
 }

@@ -98,16 +98,20 @@ def test_auto_beats_the_paper_at_small_tilt_in_the_covered_range():
     assert med["auto"] < min(med["ga"], med["li-griffiths"]), med
 
 
-@pytest.mark.parametrize("case", ["full", "cap70", "tilt20"])
-def test_predicted_heading_error_matches_measured_within_1_5(case):
+@pytest.mark.parametrize(
+    "case, n, noise", [("full", 1000, 0.01), ("cap70", 1000, 0.01), ("tilt20", 1000, 0.01), ("tilt20", 3000, 0.02)]
+)
+def test_predicted_heading_error_matches_measured_within_1_5(case, n, noise):
     # The prediction (diagnostics heading_rms_deg, uncertainty.hpp) is the RMS
     # heading error over yaw x roll, pitch in {-30, 0, 30} deg at 60 deg dip;
-    # measured over the same attitudes against the truth, RMS over seeds.
+    # measured over the same attitudes against the truth, RMS over 16 seeds.
+    # tilt20 at N = 3000, 2 % noise is the worst ratio measured (1.44, see
+    # docs/methods.md, "Uncertainty").
     c = CASE[case]
     R = A.test_attitudes(30.0, tilt_steps=3)
     pred, meas = [], []
-    for seed in range(12):
-        X, K, b = A.make_samples(c, 1000, 0.01, 100 + seed)
+    for seed in range(16):
+        X, K, b = A.make_samples(c, n, noise, 200 + seed)
         cal = magcal.fit(X)
         pred.append(cal.diagnostics["heading_rms_deg"])
         e = A.heading_errors(np.asarray(cal.G), np.asarray(cal.b), K, b, R)
