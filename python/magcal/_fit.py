@@ -338,6 +338,13 @@ def _run_ga_scale_free(
     return report, diag
 
 
+#: Below this thickness / noise ratio (cloud_shape's thickness over the ALS
+#: noise estimate) auto treats degenerate samples as one ellipse and returns
+#: the Li-Griffiths fit instead of the refinement. Measured: 1.06-1.48 on
+#: level turntables, >= 1.56 for a vehicle tilting +-5 deg at 2 % noise.
+SINGLE_ELLIPSE_THICKNESS = 1.5
+
+
 @_method(
     "auto",
     "the default: ALS and Li-Griffiths starts refined geometrically (Sampson), with a coverage verdict",
@@ -348,13 +355,28 @@ def _run_auto(
 ) -> Tuple[_core.FitReport, Diagnostics]:
     del seed  # deterministic
     report, diag = _run_method("auto", samples, opts, field, dtype)
+    thick, noise = diag.get("thickness"), diag.get("noise_sigma")
+    if (
+        diag.get("verdict") == "degenerate"
+        and thick is not None
+        and noise
+        and thick < SINGLE_ELLIPSE_THICKNESS * noise
+    ):
+        # The out-of-plane spread is the noise alone: the samples trace one
+        # ellipse, which leaves four of the nine parameters free, and the
+        # geometric refinement wanders along them (measured on a level
+        # turntable: 5-100 deg of heading error). The ellipsoid-specific
+        # algebraic fit keeps them at the shape nearest a sphere (measured:
+        # 0.03-0.2 deg). docs/methods.md, "Single-plane samples".
+        report = _core.fit_method(samples, "li-griffiths", field=field, dtype=dtype, refuse_planar=False)
+        diag["model"] = "li-griffiths (single ellipse)"
     if diag.get("verdict") == "degenerate":
         # Single-plane samples (refuse_planar=False): the refined fit is
         # returned, valid near the recorded attitudes only; say so loudly.
         diag["reason"] = (
-            f"{diag.get('reason', 'degenerate samples')}. The calibration returned is the best 3-D fit, "
-            "determined only near the recorded attitudes (e.g. level heading on a turntable, small tilts "
-            "for a vehicle): do not trust it at other attitudes"
+            f"{diag.get('reason', 'degenerate samples')}. The calibration returned is determined only near "
+            "the recorded attitudes (e.g. level heading on a turntable, small tilts for a vehicle): do not "
+            "trust it at other attitudes"
         )
         warnings.warn(diag["reason"], CalibrationWarning, stacklevel=4)
     return report, diag

@@ -71,9 +71,13 @@ def test_auto_on_a_turntable_warns_and_holds_at_level():
     d = cal.diagnostics
     assert d["verdict"] == "degenerate"
     assert "span only a plane" in d["reason"] and "recorded attitudes" in d["reason"]
-    # Level heading (the attitudes the turntable covers) is determined.
+    assert d["model"] == "li-griffiths (single ellipse)"
+    # Level heading (the attitudes the turntable covers) is determined:
+    # measured 0.03-0.2 deg over 15 turntables (0.5-2 % noise), against
+    # 5-100 deg for the geometric refinement, which wanders along the four
+    # parameters one ellipse leaves free.
     e = A.heading_errors(np.asarray(cal.G), np.asarray(cal.b), K, b, A.test_attitudes(0.0))
-    assert np.sqrt(np.mean(e**2)) < 1.0
+    assert np.sqrt(np.mean(e**2)) < 0.5
     with pytest.raises(magcal.CalibrationError) as info:
         magcal.fit(X, refuse_planar=True)
     assert info.value.code == "degenerate"
@@ -91,7 +95,8 @@ def test_auto_beats_the_paper_at_small_tilt_in_the_covered_range():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", magcal.CalibrationWarning)
             for m in err:
-                cal = magcal.fit(X, m, **({"preset": "fast"} if m == "ga" else {}))
+                opts = {"ga": {"preset": "fast"}, "li-griffiths": {"refuse_planar": False}}.get(m, {})
+                cal = magcal.fit(X, m, **opts)
                 e = A.heading_errors(np.asarray(cal.G), np.asarray(cal.b), K, b, R)
                 err[m].append(np.sqrt(np.mean(e**2)))
     med = {m: float(np.median(v)) for m, v in err.items()}

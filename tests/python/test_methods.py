@@ -165,8 +165,11 @@ def test_planar_samples_are_refused(method):
     t = rng.uniform(0, 2 * np.pi, 500)
     # a turntable: one rotation axis, thickness off the plane only noise
     X = np.c_[np.cos(t), 0.8 * np.sin(t), np.full(t.size, 0.2)] + 0.005 * rng.normal(size=(t.size, 3))
+    # auto returns single-plane fits with a warning unless asked to refuse
+    # (tests/python/test_accuracy.py); the others refuse by default.
+    opts = {**fast(method), **({"refuse_planar": True} if method == "auto" else {})}
     with pytest.raises(magcal.CalibrationError) as e:
-        magcal.fit(X, method, **fast(method))
+        magcal.fit(X, method, **opts)
     assert e.value.code == "degenerate"
 
 
