@@ -201,9 +201,12 @@ def test_option_defaults_are_the_bindings():
     rt = {a.arg: ast.literal_eval(d) for a, d in zip(fn.args.kwonlyargs, fn.args.kw_defaults) if d is not None}
     for spec in _fit._METHODS.values():
         for name, default in spec.options.items():
-            if name in rt and name != "diagnose":
+            if name in rt and name != "diagnose" and (spec.name, name) != ("auto", "refuse_planar"):
                 assert default == rt[name], (spec.name, name)
     assert _fit._METHODS["auto"].options["diagnose"] is True
+    # auto returns single-plane fits with verdict "degenerate" and a warning
+    # by default (docs/methods.md, "Single-plane samples").
+    assert _fit._METHODS["auto"].options["refuse_planar"] is False
 
 
 def test_cli_methods(tmp_path, noisy, capsys):

@@ -14,9 +14,9 @@ import magcal
 
 @pytest.mark.parametrize("options", [{"preset": "fast"}, {"population": 300, "generations": 40}])
 def test_thread_count_does_not_change_the_result(wagonwheel, options):
-    serial = magcal.fit(wagonwheel, threads=1, **options)
+    serial = magcal.fit(wagonwheel, "ga", threads=1, **options)
     for threads in (2, 3, 0):
-        other = magcal.fit(wagonwheel, threads=threads, **options)
+        other = magcal.fit(wagonwheel, "ga", threads=threads, **options)
         assert np.array_equal(other.G, serial.G) and np.array_equal(other.b, serial.b)
         d, s = dict(other.diagnostics), dict(serial.diagnostics)
         assert d.pop("ga_settings")["threads"] == threads
