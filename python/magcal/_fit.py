@@ -527,9 +527,11 @@ dtype : {{"float64", "float32"}}
         The ALS and refinement options above, and
         refuse_planar : bool, default False
             False: samples that span a single plane (a turntable, a vehicle
-            that barely tilts) still get the refined fit, valid only near
-            the recorded attitudes, with verdict "degenerate", a reason and a
-            CalibrationWarning. True: CalibrationError (code "degenerate").
+            that barely tilts) still get a calibration, valid only near the
+            recorded attitudes (the refined fit; Li-Griffiths when the
+            samples trace one ellipse, diagnostics["model"]), with verdict
+            "degenerate", a reason and a CalibrationWarning. True:
+            CalibrationError (code "degenerate").
         diagnose : bool, default True
             The verdict ("good", "poor coverage", "degenerate", "poor fit")
             and an actionable reason in the diagnostics.
