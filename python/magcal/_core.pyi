@@ -116,6 +116,13 @@ def plane_lambda(
     path: str = "fast",
     dtype: str = "float64",
 ) -> npt.NDArray[np.float64]: ...
+def _bench_plane_lambda(
+    samples: npt.ArrayLike,
+    normals: npt.ArrayLike,
+    *,
+    repeats: int = 5,
+    dtype: str = "float64",
+) -> list[float]: ...
 def apply(G: npt.ArrayLike, b: npt.ArrayLike, samples: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
 def heading(
     mag: npt.ArrayLike,

@@ -34,6 +34,15 @@ template <class S, class T>
 magcal::Error plane_lambda_rows(const RowsMap<T>& X, const RowsMap<double>& normals,
                                 bool reference, double* out);
 
+/// Benchmark hook (magcal._core._bench_plane_lambda): conditions X and builds
+/// the PlaneSolver once, then times `repeats` calls of the batched kernel
+/// PlaneSolver<S>::lambda_batch over all `normals` (packed Vector3d, as the
+/// C++ benchmark passes them), seconds[r] for call r. No Python, no
+/// conversion to input units inside the timed region.
+template <class S>
+magcal::Error bench_lambda_batch_rows(const RowsMap<double>& X, const RowsMap<double>& normals,
+                                      int repeats, double* seconds);
+
 #define MAGCAL_PY_DECLARE_KERNELS(S, T)                                                    \
   extern template magcal::Result<magcal::FitReport<S>> fit_plane_rows<S, T>(               \
       const RowsMap<T>&, const magcal::Plane<S>&, const magcal::FitOptions&);              \
@@ -46,5 +55,9 @@ MAGCAL_PY_DECLARE_KERNELS(double, double)
 MAGCAL_PY_DECLARE_KERNELS(double, float)
 MAGCAL_PY_DECLARE_KERNELS(float, double)
 MAGCAL_PY_DECLARE_KERNELS(float, float)
+extern template magcal::Error bench_lambda_batch_rows<double>(const RowsMap<double>&,
+                                                              const RowsMap<double>&, int, double*);
+extern template magcal::Error bench_lambda_batch_rows<float>(const RowsMap<double>&,
+                                                             const RowsMap<double>&, int, double*);
 
 }  // namespace magcal_py

@@ -4,4 +4,5 @@
 namespace magcal_py {
 MAGCAL_PY_INSTANTIATE_KERNELS(double, double)
 MAGCAL_PY_INSTANTIATE_KERNELS(double, float)
+MAGCAL_PY_INSTANTIATE_BENCH(double)
 }  // namespace magcal_py

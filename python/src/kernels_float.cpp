@@ -4,4 +4,5 @@
 namespace magcal_py {
 MAGCAL_PY_INSTANTIATE_KERNELS(float, double)
 MAGCAL_PY_INSTANTIATE_KERNELS(float, float)
+MAGCAL_PY_INSTANTIATE_BENCH(float)
 }  // namespace magcal_py

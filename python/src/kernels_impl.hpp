@@ -2,8 +2,10 @@
 // kernels_double.cpp and kernels_float.cpp.
 #pragma once
 
+#include <chrono>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "kernels.hpp"
 #include "magcal/plane_fit.hpp"
@@ -42,10 +44,51 @@ magcal::Error plane_lambda_rows(const RowsMap<T>& X, const RowsMap<double>& norm
   }
   const auto solver = magcal::PlaneSolver<S>::create(cs.value());
   if (!solver) return solver.error();
-  for (Eigen::Index i = 0; i < M; ++i) {
-    const magcal::Vector3<S> n = normals.row(i).transpose().template cast<S>();
-    const S lam = solver->lambda(n);
-    out[i] = std::isfinite(lam) ? static_cast<double>(cs->to_input_lambda(lam)) : nan;
+  // The batched kernel (PlaneSolver::lambda_batch: planes grouped by branch,
+  // kBatch lanes at a time) on blocks of kBlock planes. C-ordered normals
+  // (the usual (M, 3) float64 array) are read in place as Vector3d; strided
+  // ones are copied block by block into a stack buffer.
+  constexpr Eigen::Index kBlock = 1024;
+  using N3 = Eigen::Matrix<double, 3, 1>;
+  static_assert(sizeof(N3) == 3 * sizeof(double), "Vector3d must be three packed doubles");
+  const bool packed = normals.innerStride() == 1 && (M <= 1 || normals.outerStride() == 3);
+  N3 buf[kBlock];  // filled before use when !packed
+  S lam[kBlock];
+  for (Eigen::Index c0 = 0; c0 < M; c0 += kBlock) {
+    const Eigen::Index m = M - c0 < kBlock ? M - c0 : kBlock;
+    const N3* src = buf;
+    if (packed) {
+      src = reinterpret_cast<const N3*>(normals.data() + c0 * 3);
+    } else {
+      for (Eigen::Index i = 0; i < m; ++i) buf[i] = normals.row(c0 + i).transpose();
+    }
+    solver->lambda_batch(src, lam, static_cast<int>(m));
+    for (Eigen::Index i = 0; i < m; ++i)
+      out[c0 + i] = std::isfinite(lam[i]) ? static_cast<double>(cs->to_input_lambda(lam[i])) : nan;
+  }
+  return magcal::Error{};
+}
+
+template <class S>
+magcal::Error bench_lambda_batch_rows(const RowsMap<double>& X, const RowsMap<double>& normals,
+                                      int repeats, double* seconds) {
+  const auto cs = magcal::condition_samples<S>(X);
+  if (!cs) return cs.error();
+  const auto solver = magcal::PlaneSolver<S>::create(cs.value());
+  if (!solver) return solver.error();
+  // Set-up outside the timed region: normals as packed Vector3d (what the
+  // C++ benchmark and the GA pass), one output buffer.
+  const Eigen::Index M = normals.rows();
+  std::vector<Eigen::Matrix<double, 3, 1>> ns(static_cast<std::size_t>(M));
+  for (Eigen::Index i = 0; i < M; ++i) ns[static_cast<std::size_t>(i)] = normals.row(i).transpose();
+  std::vector<S> out(static_cast<std::size_t>(M));
+  volatile S sink = 0;
+  for (int r = 0; r < repeats; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    solver->lambda_batch(ns.data(), out.data(), static_cast<int>(M));
+    const auto t1 = std::chrono::steady_clock::now();
+    seconds[r] = std::chrono::duration<double>(t1 - t0).count();
+    sink = sink + (M > 0 ? out[0] : S(0));
   }
   return magcal::Error{};
 }
@@ -57,5 +100,9 @@ magcal::Error plane_lambda_rows(const RowsMap<T>& X, const RowsMap<double>& norm
       const RowsMap<T>&, const magcal::GaSettings&, const magcal::FitOptions&);            \
   template magcal::Error plane_lambda_rows<S, T>(const RowsMap<T>&, const RowsMap<double>&, \
                                                  bool, double*);
+
+#define MAGCAL_PY_INSTANTIATE_BENCH(S)                                                     \
+  template magcal::Error bench_lambda_batch_rows<S>(const RowsMap<double>&,                \
+                                                    const RowsMap<double>&, int, double*);
 
 }  // namespace magcal_py

@@ -1,0 +1,155 @@
+#!/usr/bin/env python3
+"""Python-side throughput of magcal, against C++ baselines in the same run.
+
+Run after ``pip install .``::
+
+    python bench/python_throughput.py            # about a minute on 2 cores
+    python bench/python_throughput.py --quick    # seconds: the smallest configuration
+
+1. ``magcal.plane_lambda`` on 1e6 planes (1000 samples) against the C++
+   batched kernel timed inside the extension by the benchmark hook
+   ``magcal._core._bench_plane_lambda`` (same kernel, same compiler flags, no
+   Python in the timed region). Issue 5's target: the Python call within
+   1.5x of the C++ figure.
+2. End-to-end ``magcal.fit(samples, method)`` for every method name in
+   ``magcal.methods()`` at N = 200, 1000, 5000, 100 000: median of a few
+   runs, and the ratio against the fastest method at the same N.
+
+Every figure is a median of repeated runs, and ratios compare figures of the
+same run (the machine is shared: the load average is printed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from typing import Callable, Dict, List, Optional
+
+import numpy as np
+
+import magcal
+from magcal import _core
+
+TARGET_RATIO = 1.5
+
+
+def load() -> str:
+    try:
+        return "load average %.2f %.2f %.2f" % os.getloadavg()
+    except OSError:  # pragma: no cover
+        return "load average unavailable"
+
+
+def tumble(n: int, seed: int = 1, scale: float = 300.0, noise: float = 0.01) -> np.ndarray:
+    """A full tumble: raw = K m + b + w with |m| = 1, raw-count scale, 1 % noise."""
+    rng = np.random.default_rng(seed)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    K = scale * q @ np.diag([1.15, 0.95, 0.85]) @ q.T
+    K[0, 1] += 0.05 * scale
+    b = scale * np.array([0.4, -0.25, 0.3])
+    m = rng.normal(size=(n, 3))
+    m /= np.linalg.norm(m, axis=1, keepdims=True)
+    return m @ K.T + b + noise * scale * rng.normal(size=(n, 3))
+
+
+def median_time(f: Callable[[], object], repeats: int) -> float:
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        f()
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts)
+
+
+def throughput(n_planes: int, repeats: int) -> List[Dict[str, object]]:
+    x = tumble(1000)
+    rng = np.random.default_rng(5)
+    normals = rng.normal(size=(n_planes, 3))  # (M, 3) float64, C order: read in place
+    rows = []
+    for dtype in ("float64", "float32"):
+        magcal.plane_lambda(x, normals[:1000], dtype=dtype)  # warm-up
+        # Interleave the two measurements so that a load change hits both.
+        py, cpp = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            lam = magcal.plane_lambda(x, normals, dtype=dtype)
+            py.append(time.perf_counter() - t0)
+            cpp.extend(_core._bench_plane_lambda(x, normals, repeats=1, dtype=dtype))
+        assert lam.shape == (n_planes,) and np.isfinite(lam).mean() > 0.99
+        t_py, t_cpp = statistics.median(py), statistics.median(cpp)
+        rows.append({"dtype": dtype, "python": t_py, "cpp": t_cpp, "ratio": t_py / t_cpp})
+    return rows
+
+
+def fits(sizes: List[int], repeats: int, methods: List[str]) -> Dict[int, Dict[str, float]]:
+    out: Dict[int, Dict[str, float]] = {}
+    for n in sizes:
+        x = tumble(n, seed=2)
+        out[n] = {}
+        for m in methods:
+            magcal.fit(x[: min(n, 200)], m)  # warm-up (first-call costs)
+            out[n][m] = median_time(lambda: magcal.fit(x, m), repeats)
+    return out
+
+
+def fmt_time(s: float) -> str:
+    if s >= 1:
+        return f"{s:.2f} s"
+    if s >= 1e-3:
+        return f"{s * 1e3:.3g} ms"
+    return f"{s * 1e6:.3g} us"
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="smallest configuration (seconds), for the test")
+    ap.add_argument("--planes", type=int, default=None, help="planes per plane_lambda call (default 1e6)")
+    ap.add_argument("--repeats", type=int, default=None, help="repeats per figure (median; default 7 / 5)")
+    ap.add_argument("--skip-fits", action="store_true", help="only the plane_lambda throughput")
+    args = ap.parse_args(argv)
+    quick = args.quick
+    n_planes = args.planes or (20_000 if quick else 1_000_000)
+    repeats = args.repeats or (2 if quick else 7)
+    sizes = [200, 1000] if quick else [200, 1000, 5000, 100_000]
+    fit_repeats = 1 if quick else (args.repeats or 5)
+
+    print(f"# Python throughput: magcal {magcal.__version__}, NumPy {np.__version__}, "
+          f"OpenMP {'on' if _core.openmp else 'off'}")
+    print(f"{load()} at start\n")
+    print(f"## magcal.plane_lambda on {n_planes:,} planes (1000 samples), median of {repeats}\n")
+    print("| dtype | Python `magcal.plane_lambda` | C++ batched kernel (`_bench_plane_lambda`) "
+          "| Python / C++ | target |")
+    print("|---|---|---|---|---|")
+    ok = True
+    for r in throughput(n_planes, repeats):
+        per_py = r["python"] / n_planes * 1e9
+        per_cpp = r["cpp"] / n_planes * 1e9
+        met = r["ratio"] <= TARGET_RATIO
+        ok &= met
+        print(f"| {r['dtype']} | {fmt_time(r['python'])} ({per_py:.1f} ns/plane, "
+              f"{n_planes / r['python'] / 1e6:.1f} M/s) | {fmt_time(r['cpp'])} ({per_cpp:.1f} ns/plane, "
+              f"{n_planes / r['cpp'] / 1e6:.1f} M/s) | {r['ratio']:.2f}x | "
+              f"{'met' if met else 'NOT met'} (<= {TARGET_RATIO}x) |")
+    print(f"\n{load()}\n")
+
+    if not args.skip_fits:
+        methods = list(magcal.methods())
+        print(f"## End-to-end magcal.fit(samples, method), median of {fit_repeats}\n")
+        res = fits(sizes, fit_repeats, methods)
+        print("| method | " + " | ".join(f"N = {n:,}" for n in sizes) + " |")
+        print("|---|" + "---|" * len(sizes))
+        fastest = {n: min(res[n].values()) for n in sizes}
+        for m in methods:
+            cells = [f"{fmt_time(res[n][m])} ({res[n][m] / fastest[n]:.3g}x)" for n in sizes]
+            print(f"| {m} | " + " | ".join(cells) + " |")
+        print("\n(ratio: against the fastest method at the same N, in this run)")
+        print(f"\n{load()} at end")
+    del ok
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
