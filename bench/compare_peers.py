@@ -22,6 +22,9 @@ On the same data in the same run it fits, times and scores:
 - (d) "scipy DE planes": ``scipy.optimize.differential_evolution`` searching
   the plane normal with (a)'s fitness, on a capped budget (printed).
 
+A second set of synthetic data sets covers only a cap of field directions
+(partial coverage, ``--cap``), scored the same way but not timed.
+
 Data: a synthetic tumble with known truth (symmetric soft-iron K, offset,
 noise), scored by the bias error, the shape error of H = G^T G and the RMS
 heading error on a separate tilted test set; and the bundled real recording
@@ -98,8 +101,15 @@ def make_truth(rng: np.random.Generator, scale: float = 300.0, noise: float = 0.
     return Truth(K=K, b=b, radius=scale * float(np.mean(s)), noise=noise * scale)
 
 
-def tumble(rng: np.random.Generator, truth: Truth, n: int) -> np.ndarray:
+def tumble(rng: np.random.Generator, truth: Truth, n: int, cap_deg: float = 180.0) -> np.ndarray:
+    """n samples with field directions uniform on the sphere, or on the cap
+    within cap_deg of +z (partial coverage)."""
     m = unit_vectors(rng, n)
+    if cap_deg < 180.0:
+        cos_cap = np.cos(np.radians(cap_deg))
+        while np.any(m[:, 2] < cos_cap):
+            bad = m[:, 2] < cos_cap
+            m[bad] = unit_vectors(rng, int(bad.sum()))
     return m @ truth.K.T + truth.b + truth.noise * rng.normal(size=(n, 3))
 
 
@@ -297,7 +307,7 @@ def li_griffiths_numpy(x: np.ndarray) -> Optional[Cal]:
     return quadric_to_cal(k, c, s)
 
 
-def least_squares_geometric(x: np.ndarray) -> Tuple[Optional[Cal], int]:
+def least_squares_geometric(x: np.ndarray) -> Tuple[Optional[Cal], int, int]:
     """(c): minimise sum (|G (x - b)| - 1)^2 over b and upper-triangular G,
     started from the centroid and the RMS radius (finite-difference Jacobian,
     the default of scipy.optimize.least_squares)."""
@@ -319,7 +329,7 @@ def least_squares_geometric(x: np.ndarray) -> Tuple[Optional[Cal], int]:
     G, b = unpack(res.x)
     if np.linalg.det(G) < 0:  # sign of a row is free; keep a positive diagonal
         G = np.diag(np.sign(np.diag(G))) @ G
-    return Cal(G=G, b=b), int(res.nfev)
+    return Cal(G=G, b=b), int(res.nfev), int(res.njev)
 
 
 def de_plane_search(fit: ScipyPlaneFit, maxiter: int, popsize: int, seed: int):
@@ -335,17 +345,26 @@ def de_plane_search(fit: ScipyPlaneFit, maxiter: int, popsize: int, seed: int):
 
 
 @dataclass
-class Row:
+class Method:
     name: str
     kind: str  # "magcal" or "peer"
-    seconds: float = float("nan")
-    note: str = ""
-    bias: float = float("nan")  # |b - b_true| / radius, %
-    shape: float = float("nan")  # ||H - H_true|| / ||H_true||, %
-    heading: float = float("nan")  # RMS degrees
-    spread_real: float = float("nan")  # std/mean of |calibrated|, real data, %
+    run: Callable[[np.ndarray], Tuple[Optional[Cal], Dict[str, float]]]
+    timed_once: bool = False  # slow searches: one run per data set
+
+
+@dataclass
+class Row:
+    name: str
+    kind: str
+    seconds: List[float] = field(default_factory=list)
+    bias: List[float] = field(default_factory=list)  # |b - b_true| / radius, %
+    shape: List[float] = field(default_factory=list)  # ||H - H_true|| / ||H_true||, %
+    heading: List[float] = field(default_factory=list)  # RMS degrees, noise-free test set
+    heading_noisy: List[float] = field(default_factory=list)  # RMS degrees, noisy test set
+    failures: int = 0
     seconds_real: float = float("nan")
-    extra: Dict[str, float] = field(default_factory=dict)
+    spread_real: float = float("nan")  # std/mean of |calibrated|, real data, %
+    info: Dict[str, float] = field(default_factory=dict)
 
 
 def timed(f: Callable, repeats: int):
@@ -360,19 +379,8 @@ def timed(f: Callable, repeats: int):
 
 
 def magcal_cal(c: magcal.Calibration) -> Cal:
-    # Calibrations are to field 1 (magcal.fit's default field for raw data
-    # is 1 unless `field` is given).
-    F = float(c.field)
+    F = float(c.field)  # magcal.fit calibrates to field 1 unless asked otherwise
     return Cal(G=np.asarray(c.G) / F, b=np.asarray(c.b))
-
-
-def score(row: Row, cal: Optional[Cal], truth: Truth, test) -> None:
-    if cal is None:
-        row.note = (row.note + "; " if row.note else "") + "no ellipsoid"
-        return
-    row.bias = 100 * float(np.linalg.norm(cal.b - truth.b)) / truth.radius
-    row.shape = 100 * float(np.linalg.norm(cal.H - truth.H) / np.linalg.norm(truth.H))
-    row.heading = heading_rms(cal, test)
 
 
 def fmt(v: float, digits: int = 3) -> str:
@@ -402,15 +410,61 @@ def load() -> str:
         return "load average unavailable"
 
 
+def mean(v: List[float]) -> float:
+    return float(np.mean(v)) if v else float("nan")
+
+
+def median(v: List[float]) -> float:
+    return float(np.median(v)) if v else float("nan")
+
+
+def methods(de_maxiter: int, de_popsize: int, seed: int) -> List[Method]:
+    def mc(method: str, **opts):
+        def run(x):
+            c = magcal.fit(x, method, **opts)
+            return magcal_cal(c), {"evaluations": float(c.diagnostics.get("ga_evaluations", 0))}
+        return run
+
+    def plane_a(x):
+        return ScipyPlaneFit(x).calibration(np.array([0.0, 0.0, 1.0])), {}
+
+    def lg(x):
+        return li_griffiths_numpy(x), {}
+
+    def ls(x):
+        cal, nfev, njev = least_squares_geometric(x)
+        return cal, {"nfev": float(nfev), "njev": float(njev)}
+
+    def de(x):
+        cal, nfev, best = de_plane_search(ScipyPlaneFit(x), de_maxiter, de_popsize, seed)
+        return cal, {"evaluations": float(nfev), "diagonal": float(np.max(np.abs(best)) < 0.58)}
+
+    return [
+        Method("magcal ga (paper preset)", "magcal", mc("ga", preset="paper")),
+        Method("magcal ga (fast preset)", "magcal", mc("ga", preset="fast")),
+        Method("magcal plane (z)", "magcal", mc("plane")),
+        Method("magcal li-griffiths", "magcal", mc("li-griffiths")),
+        Method("magcal auto", "magcal", mc("auto")),
+        Method("(a) scipy eigh, plane z", "peer", plane_a),
+        Method("(b) numpy Li-Griffiths", "peer", lg),
+        Method("(c) scipy least_squares", "peer", ls),
+        Method("(d) scipy DE over planes", "peer", de, timed_once=True),
+    ]
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="smallest configuration (seconds), for the test")
     ap.add_argument("--samples", type=int, default=None, help="synthetic tumble size (default 1000, quick 300)")
-    ap.add_argument("--de-maxiter", type=int, default=None, help="DE generations (default 60, quick 2)")
+    ap.add_argument("--datasets", type=int, default=None, help="synthetic data sets (default 8, quick 1)")
+    ap.add_argument("--de-maxiter", type=int, default=None, help="DE generations (default 100, quick 2)")
     ap.add_argument("--de-popsize", type=int, default=15, help="DE population multiplier (x 3 dimensions)")
-    ap.add_argument("--repeats", type=int, default=None, help="timing repeats (median; default 5, quick 1)")
+    ap.add_argument("--repeats", type=int, default=None, help="timing repeats (median; default 3, quick 1)")
     ap.add_argument("--plot", default=str(ROOT / "docs" / "peer_comparison.png"),
                     help="PNG to write ('' for none)")
+    ap.add_argument("--cap", type=float, default=90.0,
+                    help="partial-coverage scenario: half-angle in degrees of the cap of field directions "
+                         "(180: skip it)")
     ap.add_argument("--seed", type=int, default=7)
     args = ap.parse_args(argv)
     if scipy is None:
@@ -418,133 +472,147 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 2
     quick = args.quick
     n = args.samples or (300 if quick else 1000)
-    de_maxiter = args.de_maxiter if args.de_maxiter is not None else (2 if quick else 60)
-    repeats = args.repeats or (1 if quick else 5)
+    n_sets = args.datasets or (1 if quick else 8)
+    de_maxiter = args.de_maxiter if args.de_maxiter is not None else (2 if quick else 100)
+    repeats = args.repeats or (1 if quick else 3)
+    n_test = 200 if quick else 2000
     n_planes_timing = 20 if quick else 300
 
-    rng = np.random.default_rng(args.seed)
-    truth = make_truth(rng)
-    x = tumble(rng, truth, n)
-    test = tilted_test_set(rng, truth, 200 if quick else 2000)
     real = load_wagonwheel()
     load_start = load()
-    print(f"# Peer comparison: magcal {magcal.__version__}, NumPy {np.__version__}, SciPy {scipy.__version__}")
-    print(f"synthetic: {n} samples, field radius {truth.radius:.0f} counts, noise {truth.noise:.1f} counts "
-          f"(1 %), full tumble; heading test set: {len(test[0])} attitudes, tilt up to 30 deg, "
-          f"inclination 60 deg; real: wagonwheel.csv ({len(real)} samples)")
-    print(f"{load_start} at start; timings are medians of {repeats} run(s)\n")
+    print(f"# Peer comparison: magcal {magcal.__version__}, NumPy {np.__version__}, SciPy {scipy.__version__}\n")
+    print(f"- synthetic: {n_sets} data set(s) of {n} samples, full tumble, symmetric soft iron (scales "
+          f"1.15/0.95/0.85 in a random frame), offset, field radius ~295 counts, noise 1 % of the radius; "
+          f"scores are means over the data sets, times medians")
+    print(f"- heading: {n_test} attitudes per data set, heading uniform, roll and pitch uniform in +-30 deg, "
+          f"inclination 60 deg, noise-free raw samples (so the error is the calibration's alone)")
+    print(f"- real: wagonwheel.csv ({len(real)} samples), calibrated-norm spread std/mean on the fitted samples")
+    print(f"- {load_start} at start; {repeats} timing repeat(s) per fit (median)\n")
 
-    # Sanity checks of the scoring itself: the truth scores ~ the noise floor.
-    truth_cal = Cal(G=np.linalg.inv(truth.K), b=truth.b)
-    h_truth = heading_rms(truth_cal, test)
-    h_exact = heading_rms(truth_cal, (test[3] @ truth.K.T + truth.b, test[1], test[2], test[3]))
-    assert h_exact < 1e-6, f"heading convention mismatch ({h_exact} deg)"
+    ms = methods(de_maxiter, args.de_popsize, args.seed)
+    rows = [Row(m.name, m.kind) for m in ms]
+    rows_cap = [Row(m.name, m.kind) for m in ms]
+    h_truth_noisy = []
+    per_eval_a: List[float] = []
+    lam_agree = 0.0
+    for d in range(n_sets):
+        rng = np.random.default_rng([args.seed, d])
+        truth = make_truth(rng)
+        x = tumble(rng, truth, n)
+        raw, accel, true_heading, m_body = tilted_test_set(rng, truth, n_test)
+        exact = (m_body @ truth.K.T + truth.b, accel, true_heading, m_body)
+        noisy = (raw, accel, true_heading, m_body)
+        truth_cal = Cal(G=np.linalg.inv(truth.K), b=truth.b)
+        assert heading_rms(truth_cal, exact) < 1e-6, "heading convention mismatch"
+        h_truth_noisy.append(heading_rms(truth_cal, noisy))
+        for m, row in zip(ms, rows):
+            (cal, info), t = timed(lambda: m.run(x), 1 if m.timed_once else repeats)
+            row.seconds.append(t)
+            for key, v in info.items():
+                row.info[key] = row.info.get(key, 0.0) + v / n_sets
+            if cal is None:
+                row.failures += 1
+                continue
+            row.bias.append(100 * float(np.linalg.norm(cal.b - truth.b)) / truth.radius)
+            row.shape.append(100 * float(np.linalg.norm(cal.H - truth.H) / np.linalg.norm(truth.H)))
+            row.heading.append(heading_rms(cal, exact))
+            row.heading_noisy.append(heading_rms(cal, noisy))
+        # (a)'s cost per plane evaluation (the fitness of Eq. 22-23 with the
+        # ellipsoid test), and a cross-check of its lambda against magcal's.
+        fit = ScipyPlaneFit(x)
+        normals = unit_vectors(np.random.default_rng([11, d]), n_planes_timing)
+        t0 = time.perf_counter()
+        for v in normals:
+            fit.fitness(v)
+        per_eval_a.append((time.perf_counter() - t0) / len(normals))
+        lam_scipy = np.array([fit.lambda_input_units(v) for v in normals])
+        lam_magcal = magcal.plane_lambda(x, normals)
+        lam_agree = max(lam_agree, float(np.max(np.abs(lam_scipy - lam_magcal) / lam_magcal)))
 
-    rows: List[Row] = []
-    real_fit = ScipyPlaneFit(real)
-    synth_fit = ScipyPlaneFit(x)
+    # Partial coverage: the same fits on samples whose field directions lie
+    # within args.cap degrees of +z (scores only; the heading test set is
+    # still the full tilted one).
+    for d in range(n_sets if args.cap < 180 else 0):
+        rng = np.random.default_rng([args.seed, 1000 + d])
+        truth = make_truth(rng)
+        x = tumble(rng, truth, n, cap_deg=args.cap)
+        raw, accel, true_heading, m_body = tilted_test_set(rng, truth, n_test)
+        exact = (m_body @ truth.K.T + truth.b, accel, true_heading, m_body)
+        for m, row in zip(ms, rows_cap):
+            try:
+                cal, _ = m.run(x)
+            except magcal.CalibrationError:
+                cal = None
+            if cal is None:
+                row.failures += 1
+                continue
+            row.bias.append(100 * float(np.linalg.norm(cal.b - truth.b)) / truth.radius)
+            row.shape.append(100 * float(np.linalg.norm(cal.H - truth.H) / np.linalg.norm(truth.H)))
+            row.heading.append(heading_rms(cal, exact))
 
-    def add_magcal(label: str, method: str, **opts) -> None:
-        row = Row(label, "magcal")
-        c, row.seconds = timed(lambda: magcal.fit(x, method, **opts), repeats)
-        score(row, magcal_cal(c), truth, test)
-        cr, row.seconds_real = timed(lambda: magcal.fit(real, method, **opts), repeats)
-        row.spread_real = 100 * norm_spread(magcal_cal(cr), real)
-        if method == "ga":
-            row.note = f"{c.diagnostics.get('ga_evaluations', 0):,} plane evaluations"
-        rows.append(row)
+    for m, row in zip(ms, rows):
+        (cal, info), row.seconds_real = timed(lambda: m.run(real), 1 if m.timed_once else repeats)
+        if cal is not None:
+            row.spread_real = 100 * norm_spread(cal, real)
+        if m.name.startswith("(c)"):
+            row.info["nfev_real"], row.info["njev_real"] = info["nfev"], info["njev"]
 
-    add_magcal("magcal ga (paper preset)", "ga", preset="paper")
-    add_magcal("magcal ga (fast preset)", "ga", preset="fast")
-    add_magcal("magcal plane (z)", "plane")
-    add_magcal("magcal li-griffiths", "li-griffiths")
-    add_magcal("magcal auto", "auto")
-
-    # (a) one plane with scipy.linalg.eigh, and the cost per plane evaluation.
-    row = Row("(a) scipy eigh, plane z", "peer")
-    def plane_a(xx):
-        return ScipyPlaneFit(xx).calibration(np.array([0.0, 0.0, 1.0]))
-    cal, row.seconds = timed(lambda: plane_a(x), repeats)
-    score(row, cal, truth, test)
-    calr, row.seconds_real = timed(lambda: plane_a(real), repeats)
-    row.spread_real = 100 * norm_spread(calr, real) if calr else float("nan")
-    normals = unit_vectors(np.random.default_rng(11), n_planes_timing)
-    t0 = time.perf_counter()
-    fits = [synth_fit.fitness(v) for v in normals]
-    per_eval = (time.perf_counter() - t0) / len(normals)
-    row.extra["per_eval"] = per_eval
-    row.note = (f"{per_eval * 1e6:.0f} us per plane evaluation (fitness incl. ellipsoid test): "
-                f"{per_eval * PAPER_EVALUATIONS:.0f} s for the paper's {PAPER_EVALUATIONS:,}")
-    rows.append(row)
-    # Cross-check: this SciPy lambda and magcal.plane_lambda on the same planes.
-    lam_scipy = np.array([synth_fit.lambda_input_units(v) for v in normals])
-    lam_magcal = magcal.plane_lambda(x, normals)
-    lam_agree = float(np.max(np.abs(lam_scipy - lam_magcal) / lam_magcal))
-    # Per-evaluation time of magcal's fitness, from the Python API, for scale.
-    t0 = time.perf_counter()
+    x = tumble(np.random.default_rng(3), make_truth(np.random.default_rng(3)), n)
     big = unit_vectors(np.random.default_rng(12), 100_000)
-    _, t_magcal_100k = timed(lambda: magcal.plane_lambda(x, big), max(repeats, 3))
-    del fits
-
-    # (b) NumPy Li-Griffiths.
-    row = Row("(b) numpy Li-Griffiths", "peer")
-    cal, row.seconds = timed(lambda: li_griffiths_numpy(x), repeats)
-    score(row, cal, truth, test)
-    calr, row.seconds_real = timed(lambda: li_griffiths_numpy(real), repeats)
-    row.spread_real = 100 * norm_spread(calr, real) if calr else float("nan")
-    rows.append(row)
-
-    # (c) SciPy least_squares geometric fit.
-    row = Row("(c) scipy least_squares", "peer")
-    (cal, nfev), row.seconds = timed(lambda: least_squares_geometric(x), repeats)
-    score(row, cal, truth, test)
-    (calr, nfev_r), row.seconds_real = timed(lambda: least_squares_geometric(real), repeats)
-    row.spread_real = 100 * norm_spread(calr, real)
-    row.note = f"{nfev} / {nfev_r} residual evaluations (synthetic / real)"
-    rows.append(row)
-
-    # (d) differential evolution over planes with (a)'s fitness, capped.
-    row = Row("(d) scipy DE over planes", "peer")
-    t0 = time.perf_counter()
-    cal, nfev, best = de_plane_search(synth_fit, de_maxiter, args.de_popsize, args.seed)
-    row.seconds = time.perf_counter() - t0
-    score(row, cal, truth, test)
-    t0 = time.perf_counter()
-    calr, nfev_r, best_r = de_plane_search(real_fit, de_maxiter, args.de_popsize, args.seed)
-    row.seconds_real = time.perf_counter() - t0
-    row.spread_real = 100 * norm_spread(calr, real) if calr else float("nan")
-    per = row.seconds / nfev
-    row.note = (f"budget capped: {nfev:,} evaluations (maxiter {de_maxiter}, popsize {args.de_popsize}x3), "
-                f"{per * 1e6:.0f} us each -> {per * PAPER_EVALUATIONS:.0f} s for {PAPER_EVALUATIONS:,}; "
-                f"best unit normal ({best[0]:+.3f}, {best[1]:+.3f}, {best[2]:+.3f})")
-    rows.append(row)
-
+    _, t_magcal = timed(lambda: magcal.plane_lambda(x, big), max(repeats, 3))
+    per_eval_magcal = t_magcal / len(big)
     load_end = load()
+
     print("| method | time, synthetic | bias error (% of radius) | shape error of H (%) "
           "| heading RMS error (deg) | time, real | norm spread, real (%) |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r.name} | {fmt_time(r.seconds)} | {fmt(r.bias)} | {fmt(r.shape)} | {fmt(r.heading)} "
-              f"| {fmt_time(r.seconds_real)} | {fmt(r.spread_real)} |")
-    print(f"| truth (noise floor) | | 0 | 0 | {fmt(h_truth)} | | |")
+        fail = f" ({r.failures} failed)" if r.failures else ""
+        print(f"| {r.name} | {fmt_time(median(r.seconds))} | {fmt(mean(r.bias))}{fail} | {fmt(mean(r.shape))} "
+              f"| {fmt(mean(r.heading))} | {fmt_time(r.seconds_real)} | {fmt(r.spread_real)} |")
     print()
-    for r in rows:
-        if r.note:
-            print(f"- {r.name}: {r.note}")
-    print(f"- magcal.plane_lambda: {t_magcal_100k / 1e5 * 1e9:.0f} ns per plane (100 000 planes per call) "
-          f"-> {t_magcal_100k / 1e5 * PAPER_EVALUATIONS * 1e3:.1f} ms for {PAPER_EVALUATIONS:,}; "
-          f"SciPy (a) / magcal per plane: {rows_by(rows, '(a)').extra['per_eval'] / (t_magcal_100k / 1e5):,.0f}x")
-    print(f"- cross-check: lambda of (a) vs magcal.plane_lambda on {len(normals)} random planes: "
+    if args.cap < 180:
+        print(f"Partial coverage: field directions within {args.cap:g} deg of +z (same sizes, "
+              f"{n_sets} other data sets; no timing):\n")
+        print("| method | bias error (% of radius) | shape error of H (%) | heading RMS error (deg) |")
+        print("|---|---|---|---|")
+        for r in rows_cap:
+            fail = f" ({r.failures} of {n_sets} failed)" if r.failures else ""
+            print(f"| {r.name} | {fmt(mean(r.bias))}{fail} | {fmt(mean(r.shape))} | {fmt(mean(r.heading))} |")
+        print()
+    ga = rows_by(rows, "magcal ga (paper")
+    fast = rows_by(rows, "magcal ga (fast")
+    de = rows_by(rows, "(d)")
+    ls = rows_by(rows, "(c)")
+    pe = median(per_eval_a)
+    print(f"- magcal ga: {ga.info['evaluations']:,.0f} (paper preset) and {fast.info['evaluations']:,.0f} "
+          f"(fast preset) plane evaluations per fit")
+    print(f"- (a) SciPy: {pe * 1e6:.0f} us per plane evaluation (eigh of the 10x10 pencil plus the ellipsoid "
+          f"test) -> {pe * PAPER_EVALUATIONS:.0f} s for the paper's {PAPER_EVALUATIONS:,} evaluations; "
+          f"magcal.plane_lambda: {per_eval_magcal * 1e9:.0f} ns per plane (100 000 per call) -> "
+          f"{per_eval_magcal * PAPER_EVALUATIONS * 1e3:.1f} ms; ratio {pe / per_eval_magcal:,.0f}x")
+    de_per = median(de.seconds) / de.info["evaluations"]
+    print(f"- (d) DE budget capped at maxiter {de_maxiter}, popsize {args.de_popsize} x 3: "
+          f"{de.info['evaluations']:,.0f} evaluations per fit, {de_per * 1e6:.0f} us each -> "
+          f"{de_per * PAPER_EVALUATIONS:.0f} s extrapolated to {PAPER_EVALUATIONS:,}; "
+          f"it ended on a diagonal plane (|n_i| = 1/sqrt 3) in {de.info['diagonal'] * n_sets:.0f} of {n_sets} "
+          f"data sets")
+    print(f"- (c) least_squares (trf, 2-point Jacobian): {ls.info['nfev']:.1f} residual and {ls.info['njev']:.1f} "
+          f"Jacobian evaluations per synthetic fit, {ls.info['nfev_real']:.0f} and {ls.info['njev_real']:.0f} "
+          f"on the real data")
+    print(f"- heading with 1 % noise on the test samples as well: true calibration {mean(h_truth_noisy):.3f} deg, "
+          f"methods {min(mean(r.heading_noisy) for r in rows):.3f}-{max(mean(r.heading_noisy) for r in rows):.3f} deg")
+    print("- headings use the symmetric square root of each H (no frame rotation; the truth K is symmetric)")
+    print(f"- cross-check: lambda of (a) vs magcal.plane_lambda on {n_planes_timing} random planes per data set: "
           f"max relative difference {lam_agree:.1e}")
-    print(f"- heading through the symmetric square root of each H (no frame rotation); "
-          f"truth row = the true calibration on the noisy test set")
     print(f"- {load_end} at end")
     if lam_agree > 1e-6:
         print("WARNING: SciPy and magcal lambda disagree", file=sys.stderr)
         return 1
 
     if args.plot:
-        plot(rows, h_truth, args.plot, f"{n} samples, 1 % noise; {load_end}")
+        plot(rows, rows_cap if args.cap < 180 else None, args.cap, args.plot,
+             f"{n_sets} x {n} samples, 1 % noise; {load_end}")
         print(f"\nplot: {args.plot}")
     return 0
 
@@ -553,7 +621,7 @@ def rows_by(rows: List[Row], prefix: str) -> Row:
     return next(r for r in rows if r.name.startswith(prefix))
 
 
-def plot(rows: List[Row], h_truth: float, path: str, subtitle: str) -> None:
+def plot(rows: List[Row], rows_cap: Optional[List[Row]], cap: float, path: str, subtitle: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -562,13 +630,15 @@ def plot(rows: List[Row], h_truth: float, path: str, subtitle: str) -> None:
     names = [r.name for r in rows]
     colors = ["tab:blue" if r.kind == "magcal" else "tab:orange" for r in rows]
     y = np.arange(len(rows))
-    fig, axes = plt.subplots(1, 4, figsize=(15, 0.45 * len(rows) + 1.8), sharey=True)
     panels = [
-        ("time, synthetic fit (s, log)", [r.seconds for r in rows], True),
-        ("heading RMS error (deg)", [r.heading for r in rows], False),
-        ("shape error of H (%)", [r.shape for r in rows], False),
+        ("time, synthetic fit (s, log)", [median(r.seconds) for r in rows], True),
+        ("heading RMS error (deg)", [mean(r.heading) for r in rows], False),
+        ("shape error of H (%)", [mean(r.shape) for r in rows], False),
         ("norm spread, real data (%)", [r.spread_real for r in rows], False),
     ]
+    if rows_cap is not None:
+        panels.append((f"shape error of H (%),\n{cap:g} deg cap coverage", [mean(r.shape) for r in rows_cap], False))
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels) + 2, 0.45 * len(rows) + 2), sharey=True)
     for ax, (title, vals, log) in zip(axes, panels):
         v = np.array(vals, dtype=float)
         ax.barh(y, np.nan_to_num(v, nan=0.0), color=colors)
@@ -576,9 +646,6 @@ def plot(rows: List[Row], h_truth: float, path: str, subtitle: str) -> None:
             ax.set_xscale("log")
         ax.set_title(title, fontsize=10)
         ax.grid(axis="x", alpha=0.3)
-        if title.startswith("heading"):
-            ax.axvline(h_truth, color="k", ls="--", lw=1, label="true calibration")
-            ax.legend(fontsize=8, loc="lower right")
     axes[0].set_yticks(y)
     axes[0].set_yticklabels(names, fontsize=9)
     axes[0].invert_yaxis()

@@ -22,8 +22,10 @@ def plane_lambda(
     coordinate with the largest ``|coefficient|`` is eliminated). lambda, the
     positive eigenvalue, is the fit's residual ``||J k||^2``: the smaller, the
     better the plane. The GA minimises it; this function evaluates it for
-    many planes in one call (one conditioning of the samples, then a loop over
-    the planes in C++ without the GIL).
+    many planes in one call (one conditioning of the samples, then the batched
+    C++ kernel, planes grouped by branch and evaluated 8 at a time across SIMD
+    lanes, without the GIL; a C-ordered float64 ``normals`` array is read in
+    place).
 
     Parameters
     ----------

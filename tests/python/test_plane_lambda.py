@@ -173,3 +173,29 @@ def test_many_planes_in_one_call(data):
     assert lam.shape == (20000,) and np.all(lam > 0)
     idx = rng.choice(len(N), 5, replace=False)
     np.testing.assert_array_equal(lam[idx], magcal.plane_lambda(X, N[idx]))
+
+
+def test_strided_normals_read_like_contiguous_ones(data):
+    """The batched path reads C-ordered float64 normals in place and copies
+    any other layout block by block (blocks of 1024): same values either way."""
+    X, _ = data
+    rng = np.random.default_rng(9)
+    wide = rng.normal(size=(6000, 4))
+    views = {
+        "every other row": wide[::2, :3],
+        "Fortran order": np.asfortranarray(wide[:3000, 1:]),
+        "reversed rows": wide[::-1, :3][:3000],
+    }
+    for name, N in views.items():
+        expect = magcal.plane_lambda(X, np.ascontiguousarray(N))
+        np.testing.assert_array_equal(magcal.plane_lambda(X, N), expect, err_msg=name)
+        assert np.all(expect > 0), name
+
+
+def test_benchmark_hook_times_the_batched_kernel(data):
+    X, _ = data
+    N = np.random.default_rng(10).normal(size=(2000, 3))
+    seconds = magcal._core._bench_plane_lambda(X, N, repeats=3)
+    assert len(seconds) == 3 and all(np.isfinite(t) and t > 0 for t in seconds)
+    with pytest.raises(ValueError, match="repeats"):
+        magcal._core._bench_plane_lambda(X, N, repeats=0)
