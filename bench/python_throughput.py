@@ -22,8 +22,10 @@ same run (the machine is shared: the load average is printed).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
+import subprocess
 import sys
 import time
 from typing import Callable, Dict, List, Optional
@@ -72,16 +74,32 @@ def throughput(n_planes: int, repeats: int) -> List[Dict[str, object]]:
     for dtype in ("float64", "float32"):
         magcal.plane_lambda(x, normals[:1000], dtype=dtype)  # warm-up
         # Interleave the two measurements so that a load change hits both.
-        py, cpp = [], []
+        py, py_cpu, cpp = [], [], []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            c0, t0 = time.thread_time(), time.perf_counter()
             lam = magcal.plane_lambda(x, normals, dtype=dtype)
             py.append(time.perf_counter() - t0)
+            py_cpu.append(time.thread_time() - c0)  # the C++ work runs on this thread
             cpp.extend(_core._bench_plane_lambda(x, normals, repeats=1, dtype=dtype))
         assert lam.shape == (n_planes,) and np.isfinite(lam).mean() > 0.99
         t_py, t_cpp = statistics.median(py), statistics.median(cpp)
-        rows.append({"dtype": dtype, "python": t_py, "cpp": t_cpp, "ratio": t_py / t_cpp})
+        rows.append({"dtype": dtype, "python": t_py, "python_cpu": statistics.median(py_cpu),
+                     "cpp": t_cpp, "ratio": t_py / t_cpp})
     return rows
+
+
+def cxx_bench(path: str, min_time: float) -> Dict[str, float]:
+    """CPU ns per plane of BM_FastOne / BM_FastBatch (double and float) from
+    a bench/magcal_bench binary (Google Benchmark, JSON output; its
+    items_per_second is per CPU second)."""
+    out = subprocess.run(
+        [path, "--benchmark_filter=BM_Fast(One|Batch)", "--benchmark_format=json",
+         f"--benchmark_min_time={min_time}"],
+        check=True, capture_output=True, text=True).stdout
+    res = {}
+    for b in json.loads(out)["benchmarks"]:
+        res[b["name"]] = 1e9 / float(b["items_per_second"])
+    return res
 
 
 def fits(sizes: List[int], repeats: int, methods: List[str]) -> Dict[int, Dict[str, float]]:
@@ -109,6 +127,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--planes", type=int, default=None, help="planes per plane_lambda call (default 1e6)")
     ap.add_argument("--repeats", type=int, default=None, help="repeats per figure (median; default 7 / 5)")
     ap.add_argument("--skip-fits", action="store_true", help="only the plane_lambda throughput")
+    ap.add_argument("--cxx-bench", default=None,
+                    help="path of a bench/magcal_bench binary: also run its BM_FastOne/BM_FastBatch "
+                         "right after and compare")
     args = ap.parse_args(argv)
     quick = args.quick
     n_planes = args.planes or (20_000 if quick else 1_000_000)
@@ -117,14 +138,16 @@ def main(argv: Optional[List[str]] = None) -> int:
     fit_repeats = 1 if quick else (args.repeats or 5)
 
     print(f"# Python throughput: magcal {magcal.__version__}, NumPy {np.__version__}, "
-          f"OpenMP {'on' if _core.openmp else 'off'}")
+          f"OpenMP {'on' if _core.openmp else 'off'}, "
+          f"{'-march=native' if getattr(_core, 'native', False) else 'portable'} build")
     print(f"{load()} at start\n")
     print(f"## magcal.plane_lambda on {n_planes:,} planes (1000 samples), median of {repeats}\n")
     print("| dtype | Python `magcal.plane_lambda` | C++ batched kernel (`_bench_plane_lambda`) "
           "| Python / C++ | target |")
     print("|---|---|---|---|---|")
     ok = True
-    for r in throughput(n_planes, repeats):
+    measured = throughput(n_planes, repeats)
+    for r in measured:
         per_py = r["python"] / n_planes * 1e9
         per_cpp = r["cpp"] / n_planes * 1e9
         met = r["ratio"] <= TARGET_RATIO
@@ -134,6 +157,21 @@ def main(argv: Optional[List[str]] = None) -> int:
               f"{n_planes / r['cpp'] / 1e6:.1f} M/s) | {r['ratio']:.2f}x | "
               f"{'met' if met else 'NOT met'} (<= {TARGET_RATIO}x) |")
     print(f"\n{load()}\n")
+    if args.cxx_bench:
+        ns = cxx_bench(args.cxx_bench, 0.5)
+        print(f"C++ benchmark binary {args.cxx_bench} (its own compiler flags), run right after:\n")
+        print("CPU time per plane (Google Benchmark reports CPU time; Python: thread CPU time of "
+              "the plane_lambda call):\n")
+        print("| dtype | magcal_bench one plane per call | magcal_bench batched | Python plane_lambda "
+              "| Python / batched |")
+        print("|---|---|---|---|---|")
+        for r in measured:
+            t = "double" if r["dtype"] == "float64" else "float"
+            one, batch = ns.get(f"BM_FastOne<{t}>"), ns.get(f"BM_FastBatch<{t}>")
+            py_ns = r["python_cpu"] / n_planes * 1e9
+            if one and batch:
+                print(f"| {r['dtype']} | {one:.1f} ns | {batch:.1f} ns | {py_ns:.1f} ns | {py_ns / batch:.2f}x |")
+        print(f"\n{load()}\n")
 
     if not args.skip_fits:
         methods = list(magcal.methods())

@@ -46,6 +46,17 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   endif()
 endif()
 
+# Opt-in build for this machine's instruction set (AVX2/AVX-512 kernels):
+#   pip install . -Ccmake.define.MAGCAL_PYTHON_NATIVE=ON
+# Off by default: a wheel built with -march=native crashes (illegal
+# instruction) on an older CPU. bench/python_throughput.py prints which build
+# it measures (magcal._core.native).
+option(MAGCAL_PYTHON_NATIVE "Compile the Python extension with -march=native" OFF)
+if(MAGCAL_PYTHON_NATIVE AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(_core PRIVATE -march=native)
+  target_compile_definitions(_core PRIVATE MAGCAL_PYTHON_NATIVE=1)
+endif()
+
 # The GA evaluates its population in parallel with OpenMP when the compiler
 # has it (libgomp ships with gcc); without it the GA runs serially, with the
 # same results.

@@ -12,6 +12,7 @@ from ._errors import CalibrationError as CalibrationError
 
 __version__: str
 openmp: bool
+native: bool
 
 class GaSettings:
     """Options of the genetic plane search (C++ magcal::GaSettings)."""

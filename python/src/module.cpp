@@ -15,6 +15,11 @@ and raises magcal.CalibrationError with magcal::format_error's sentence.
 #else
   m.attr("openmp") = false;
 #endif
+#ifdef MAGCAL_PYTHON_NATIVE
+  m.attr("native") = true;
+#else
+  m.attr("native") = false;
+#endif
   magcal_py::define_common(m);
   magcal_py::define_settings(m);
   magcal_py::define_fit(m);
