@@ -49,7 +49,9 @@ endif()
 # Opt-in build for this machine's instruction set (AVX2/AVX-512 kernels):
 #   pip install . -Ccmake.define.MAGCAL_PYTHON_NATIVE=ON
 # Off by default: a wheel built with -march=native crashes (illegal
-# instruction) on an older CPU. bench/python_throughput.py prints which build
+# instruction) on an older CPU, and (measured with the kernel of 2026-12-13)
+# its GA results are not bit-identical across thread counts
+# (tests/python/test_threads.py fails); see docs/benchmarks.md. bench/python_throughput.py prints which build
 # it measures (magcal._core.native).
 option(MAGCAL_PYTHON_NATIVE "Compile the Python extension with -march=native" OFF)
 if(MAGCAL_PYTHON_NATIVE AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
