@@ -12,6 +12,7 @@ from ._errors import CalibrationError as CalibrationError
 
 __version__: str
 openmp: bool
+native: bool
 
 class GaSettings:
     """Options of the genetic plane search (C++ magcal::GaSettings)."""
@@ -116,6 +117,13 @@ def plane_lambda(
     path: str = "fast",
     dtype: str = "float64",
 ) -> npt.NDArray[np.float64]: ...
+def _bench_plane_lambda(
+    samples: npt.ArrayLike,
+    normals: npt.ArrayLike,
+    *,
+    repeats: int = 5,
+    dtype: str = "float64",
+) -> list[float]: ...
 def apply(G: npt.ArrayLike, b: npt.ArrayLike, samples: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
 def heading(
     mag: npt.ArrayLike,
