@@ -2,7 +2,10 @@
 
 Errors in the input (a missing or empty file, text where numbers belong,
 NaN, too few rows, data that do not determine an ellipsoid) print one line
-on stderr and exit with status 1; a wrong command line exits with 2.
+on stderr and exit with status 1; a wrong command line exits with 2. A
+calibration that is returned with a warning (verdict ``degenerate``: samples
+spanning a single plane) is printed, and the warning goes to stderr as one
+line ``magcal: warning: ...``.
 """
 
 from __future__ import annotations
@@ -12,13 +15,14 @@ import json
 import math
 import os
 import sys
+import warnings
 from typing import Any, List, Optional, Sequence
 
 import numpy as np
 
 from . import __version__
 from ._calibration import Calibration
-from ._errors import CalibrationError
+from ._errors import CalibrationError, CalibrationWarning
 from ._fit import GA_PRESETS, PATHS, fit, methods
 from ._io import InputError, Samples, parse_columns, read_samples
 
@@ -107,7 +111,7 @@ def _fit_options(args: argparse.Namespace) -> dict:
     if not ga:
         for flag, value in (("--preset", args.preset), ("--threads", args.threads)):
             if value is not None:
-                raise _UsageError(f"{flag} applies to --method ga and ga-scale-free only")
+                raise _UsageError(f"{flag} applies to --method ga and ga-scale-free only (the method is {args.method!r})")
     if args.method != "plane" and args.plane is not None:
         raise _UsageError("--plane applies to --method plane only")
     if ga:
@@ -139,14 +143,21 @@ def _plot_available() -> bool:
 
 
 def _run(args: argparse.Namespace, samples: Samples, plot: Optional[str], plot_required: bool) -> int:
-    cal = fit(
-        samples.data,
-        args.method,
-        field=args.field,
-        seed=args.seed,
-        dtype=args.dtype,
-        **_fit_options(args),
-    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CalibrationWarning)
+        cal = fit(
+            samples.data,
+            args.method,
+            field=args.field,
+            seed=args.seed,
+            dtype=args.dtype,
+            **_fit_options(args),
+        )
+    for w in caught:
+        if issubclass(w.category, CalibrationWarning):
+            print(f"magcal: warning: {w.message}", file=sys.stderr)
+        else:  # not ours: pass it on unchanged
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     out = sys.stdout
     if args.json:
         out.write(_dumps(cal.to_dict()) + "\n")
@@ -211,7 +222,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def _add_fit_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("fitting")
-    g.add_argument("--method", default="ga", choices=list(methods()), help="calibration method (default: ga)")
+    g.add_argument(
+        "--method", default="auto", choices=list(methods()), help="calibration method (default: auto; ga = the paper's)"
+    )
     g.add_argument("--preset", choices=list(GA_PRESETS), help="GA settings: paper = Table 1 (default), fast = 60 x 80")
     g.add_argument("--field", type=float, default=None, help="norm of a calibrated sample (default 1; e.g. 48.5 for uT)")
     g.add_argument("--seed", type=int, default=0, help="GA seed (default 0)")

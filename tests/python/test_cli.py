@@ -55,16 +55,41 @@ def write_csv(path: Path, X, header="mx,my,mz", sep=",", extra_cols=0, decimal="
 def test_fit_text_output_module_and_script(tmp_path, samples):
     f = write_csv(tmp_path / "mag.csv", samples)
     for script in (False, True):
-        code, out, err = run("fit", str(f), "--preset", "fast", script=script)
+        code, out, err = run("fit", str(f), "--method", "ga", "--preset", "fast", script=script)
         assert code == 0, err
         assert err == ""
         assert "400 samples from mag.csv (columns mx, my, mz)" in out
         assert out.count("\n") >= 8 and "spread" in out and "GA" in out
 
 
+def test_fit_default_method_is_auto(tmp_path, samples):
+    f = write_csv(tmp_path / "mag.csv", samples)
+    code, out, err = run("fit", str(f), "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["method"] == "auto" and d["diagnostics"]["verdict"] == "good"
+    assert magcal.Calibration.from_dict(d) == magcal.fit(samples)
+    code, out, err = run("fit", str(f))
+    assert code == 0 and err == ""
+    assert "method    auto" in out and "verdict   good" in out
+
+
+def test_fit_single_plane_warns_in_one_line(tmp_path):
+    # A level turntable: one circle of headings with noise, no tilt.
+    rng = np.random.default_rng(5)
+    t = rng.uniform(0, 2 * np.pi, 300)
+    field = np.c_[np.cos(t) * 0.5, np.sin(t) * 0.5, np.full_like(t, 0.86)]
+    X = field @ np.diag([1.1, 0.9, 1.0]) + [0.3, -0.2, 0.1] + 0.005 * rng.standard_normal((300, 3))
+    f = write_csv(tmp_path / "turntable.csv", X)
+    code, out, err = run("fit", str(f))
+    assert code == 0, err
+    assert "verdict   degenerate" in out
+    assert err.count("\n") == 1 and err.startswith("magcal: warning: ") and "Traceback" not in err
+
+
 def test_fit_json_matches_the_python_api(tmp_path, samples):
     f = write_csv(tmp_path / "mag.csv", samples)
-    code, out, err = run("fit", str(f), "--json", "--preset", "fast", "--seed", "3", "--field", "48.5")
+    code, out, err = run("fit", str(f), "--json", "--method", "ga", "--preset", "fast", "--seed", "3", "--field", "48.5")
     assert code == 0, err
     d = json.loads(out)
     assert {"G", "b", "field", "method", "diagnostics"} <= set(d)
@@ -121,7 +146,7 @@ def test_header_with_other_sensors_picks_the_magnetometer(tmp_path, samples):
     s = read_samples(str(f))
     assert s.columns == ("mx", "my", "mz")
     np.testing.assert_array_equal(s.data, samples)
-    code, out, err = run("fit", str(f), "--preset", "fast", "--columns", "mx,my,mz")
+    code, out, err = run("fit", str(f), "--method", "ga", "--preset", "fast", "--columns", "mx,my,mz")
     assert code == 0 and "columns mx, my, mz" in out, err
 
 
@@ -138,7 +163,7 @@ def test_npy_files(tmp_path, samples):
     s = read_samples(str(tmp_path / "rec.npy"))
     assert s.columns == ("mx", "my", "mz")
     np.testing.assert_allclose(s.data, samples, rtol=1e-6)
-    code, out, err = run("fit", str(tmp_path / "mag.npy"), "--json", "--preset", "fast")
+    code, out, err = run("fit", str(tmp_path / "mag.npy"), "--json", "--method", "ga", "--preset", "fast")
     assert code == 0, err
     assert magcal.Calibration.from_dict(json.loads(out)) == magcal.fit(samples, "ga", preset="fast")
 
@@ -146,7 +171,7 @@ def test_npy_files(tmp_path, samples):
 def test_plot(tmp_path, samples):
     f = write_csv(tmp_path / "mag.csv", samples)
     out_png = tmp_path / "cal.png"
-    code, out, err = run("fit", str(f), "--preset", "fast", "--plot", str(out_png))
+    code, out, err = run("fit", str(f), "--method", "ga", "--preset", "fast", "--plot", str(out_png))
     assert code == 0, err
     assert out_png.read_bytes()[:8] == PNG
     assert f"wrote {out_png}" in out
@@ -171,7 +196,7 @@ def test_demo(tmp_path):
     assert code == 0, err
     assert "wagonwheel.csv" in out and "1139 samples" in out
     assert (tmp_path / "magcal-demo.png").read_bytes()[:8] == PNG
-    code, out, err = run("demo", "--json", "--plot", str(tmp_path / "d.png"), "--preset", "fast", script=True)
+    code, out, err = run("demo", "--json", "--plot", str(tmp_path / "d.png"), "--method", "ga", "--preset", "fast", script=True)
     assert code == 0, err
     assert json.loads(out)["diagnostics"]["n_samples"] == 1139
 
@@ -261,7 +286,8 @@ def main_in_process(args, capsys):
         (["fit", "few.csv", "--method", "plane", "--plane", "0,1"], "--plane needs three numbers"),
         (["fit", "few.csv", "--method", "nope"], "invalid choice"),
         (["fit", "good.csv", "--field", "-1"], "field must be positive and finite"),
-        (["fit", "good.csv", "--threads", "-2"], "threads must be >= 0"),
+        (["fit", "good.csv", "--method", "ga", "--threads", "-2"], "threads must be >= 0"),
+        (["fit", "good.csv", "--threads", "2"], "--threads applies to --method ga and ga-scale-free only (the method is 'auto')"),
         (["nope"], "invalid choice"),
         ([], "required"),
     ],
@@ -292,7 +318,7 @@ def test_errors_in_a_fresh_interpreter(tmp_path, samples, args):
 
 def test_write_error_for_the_plot(tmp_path, samples):
     f = write_csv(tmp_path / "mag.csv", samples)
-    code, out, err = run("fit", str(f), "--preset", "fast", "--plot", str(tmp_path / "no" / "dir" / "x.png"))
+    code, out, err = run("fit", str(f), "--method", "ga", "--preset", "fast", "--plot", str(tmp_path / "no" / "dir" / "x.png"))
     assert code == 1 and "cannot write the plot" in err and err.count("\n") == 1
 
 
