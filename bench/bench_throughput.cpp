@@ -4,6 +4,9 @@
 
 #include <magcal/magcal.hpp>
 
+#include <algorithm>
+#include <string>
+
 #include "bench_data.hpp"
 
 namespace {
@@ -88,28 +91,69 @@ void BM_GA(benchmark::State& st) {
   st.SetLabel(std::string(st.range(0) ? "paper" : "fast") + ", threads=" + std::to_string(set.threads));
 }
 
-// J^T J accumulation, samples per second.
+// J^T J accumulation, samples per second, streamed: one chunk of 4096
+// samples (a stand-in for a sensor's buffer) is fed repeatedly until N
+// samples are in, so memory is the accumulator (state_bytes) plus the chunk
+// whatever N. arg 1: 1 = add_rows (blocked), 0 = add() per sample (rank-1
+// update, the baseline).
 void BM_Accumulate(benchmark::State& st) {
-  const int n = static_cast<int>(st.range(0));
-  const Eigen::MatrixXd X = magcal_bench::tumble(n);
+  const std::int64_t n = st.range(0);
+  const bool blocked = st.range(1) != 0;
+  static const Eigen::MatrixXd chunk = magcal_bench::tumble(4096);
   for (auto _ : st) {
     magcal::ScatterAccumulator<double> acc;
-    acc.add_rows(X);
+    for (std::int64_t done = 0; done < n;) {
+      const Eigen::Index m = static_cast<Eigen::Index>(std::min<std::int64_t>(4096, n - done));
+      if (blocked) {
+        acc.add_rows(chunk.topRows(m));
+      } else {
+        for (Eigen::Index r = 0; r < m; ++r) acc.add(chunk.row(r).transpose());
+      }
+      done += m;
+    }
     benchmark::DoNotOptimize(acc.raw());
   }
   st.SetItemsProcessed(st.iterations() * n);
+  st.counters["ns_per_sample"] = benchmark::Counter(
+      static_cast<double>(st.iterations() * n), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  st.counters["state_bytes"] = static_cast<double>(sizeof(magcal::ScatterAccumulator<double>));
+  st.SetLabel(blocked ? "add_rows" : "add");
+}
+
+// End-to-end C++ fits: fit_method(X, name) (conditioning, the method, the
+// norm statistics), default options (the paper's GA for ga / ga-scale-free).
+void BM_Fit(benchmark::State& st) {
+  static const char* names[] = {"minmax", "sphere", "li-griffiths", "als",
+                                "ga",     "ga-scale-free", "auto"};
+  const char* name = names[st.range(0)];
+  const int n = static_cast<int>(st.range(1));
+  const Eigen::MatrixXd X = magcal_bench::tumble(n);
+  for (auto _ : st) {
+    const auto r = magcal::fit_method<double>(X, name);
+    if (!r.ok()) st.SkipWithError("fit failed");
+    benchmark::DoNotOptimize(r);
+  }
+  st.SetItemsProcessed(st.iterations() * n);
+  st.SetLabel(std::string(name) + " N=" + std::to_string(n));
 }
 
 }  // namespace
 
-BENCHMARK_TEMPLATE(BM_Reference10x10, double);
-BENCHMARK_TEMPLATE(BM_Reference10x10, float);
-BENCHMARK_TEMPLATE(BM_FastOne, double);
-BENCHMARK_TEMPLATE(BM_FastOne, float);
-BENCHMARK_TEMPLATE(BM_FastBatch, double);
-BENCHMARK_TEMPLATE(BM_FastBatch, float);
-BENCHMARK_TEMPLATE(BM_PaperFitnessBatch, double);
-BENCHMARK_TEMPLATE(BM_PaperFitnessBatch, float);
-BENCHMARK(BM_GA)->Args({1, 1})->Args({1, 2})->Args({0, 1})->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Accumulate)->RangeMultiplier(10)->Range(100, 1000000);
+// Each on 1 and 2 threads (this machine's cores; items/s over wall time).
+BENCHMARK_TEMPLATE(BM_Reference10x10, double)->ThreadRange(1, 2)->UseRealTime();
+BENCHMARK_TEMPLATE(BM_Reference10x10, float)->ThreadRange(1, 2)->UseRealTime();
+BENCHMARK_TEMPLATE(BM_FastOne, double)->ThreadRange(1, 2)->UseRealTime();
+BENCHMARK_TEMPLATE(BM_FastOne, float)->ThreadRange(1, 2)->UseRealTime();
+BENCHMARK_TEMPLATE(BM_FastBatch, double)->ThreadRange(1, 2)->UseRealTime();
+BENCHMARK_TEMPLATE(BM_FastBatch, float)->ThreadRange(1, 2)->UseRealTime();
+BENCHMARK_TEMPLATE(BM_PaperFitnessBatch, double)->ThreadRange(1, 2)->UseRealTime();
+BENCHMARK_TEMPLATE(BM_PaperFitnessBatch, float)->ThreadRange(1, 2)->UseRealTime();
+BENCHMARK(BM_GA)->Args({1, 1})->Args({1, 2})->Args({0, 1})->Args({0, 2})
+    ->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Accumulate)
+    ->ArgsProduct({{100, 1000, 10000, 100000, 1000000, 10000000}, {0, 1}})
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Fit)
+    ->ArgsProduct({{0, 1, 2, 3, 4, 5, 6}, {200, 1000, 5000, 100000}})
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

@@ -42,3 +42,9 @@ add_test(NAME install_and_consume
     -DGENERATOR=${CMAKE_GENERATOR}
     -DEIGEN_DIR=${Eigen3_DIR}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/consume/run.cmake)
+
+# No heap allocation inside a GA generation: a separate executable, since it
+# replaces the global operator new/delete with counting versions.
+add_executable(magcal_alloc_test alloc/ga_no_alloc.cpp)
+target_link_libraries(magcal_alloc_test PRIVATE magcal_dev)
+add_test(NAME ga_no_allocation_per_generation COMMAND magcal_alloc_test)

@@ -61,27 +61,6 @@ inline const int* branch_permutation(Branch b) {
   return b == Branch::x ? px : (b == Branch::y ? py : pz);
 }
 
-/// Largest root of the monic cubic x^3 + a2 x^2 + a1 x + a0 whose roots are
-/// all real: Newton's method from the Laguerre-Samuelson upper bound
-/// -a2/3 + 2/3 sqrt(a2^2 - 3 a1), which decreases monotonically to the root.
-template <class Scalar>
-Scalar largest_real_cubic_root(Scalar a2, Scalar a1, Scalar a0) {
-  const Scalar disc = a2 * a2 - Scalar(3) * a1;
-  Scalar x = -a2 / 3 + Scalar(2) / 3 * std::sqrt(disc > 0 ? disc : Scalar(0));
-  // Nudge above the bound so rounding cannot start us below the root.
-  x += (std::abs(x) + std::abs(a2)) * Scalar(16) * Constants<Scalar>::eps();
-  for (int it = 0; it < 100; ++it) {
-    const Scalar f = ((x + a2) * x + a1) * x + a0;
-    const Scalar df = (Scalar(3) * x + Scalar(2) * a2) * x + a1;
-    if (!(df > 0)) break;
-    const Scalar step = f / df;
-    if (!(step > 0)) break;  // at the root up to rounding (or past it)
-    x -= step;
-    if (step <= Scalar(4) * Constants<Scalar>::eps() * std::abs(x)) break;
-  }
-  return x;
-}
-
 }  // namespace detail
 
 /// Reference path: the 10x10 generalized eigenproblem of Eq. 21, with M
@@ -160,21 +139,21 @@ class PlaneSolver {
     if (!ps.R_.allFinite())
       return make_error(ErrorCode::numerical_range,
                         "the reduced scatter matrix overflows this floating-point type; use double");
-    for (int b = 0; b < 3; ++b) {
-      const int* p = detail::branch_permutation(static_cast<Branch>(b));
+    // The permutations of branch_permutation() as one local table: the loop
+    // through that function's pointers came out wrong for the y-branch in a
+    // g++ 12 -O2 -march=native (AVX-512) build (not reduced further).
+    constexpr int perm[3][6] = {{1, 2, 0, 4, 5, 3}, {0, 2, 1, 5, 4, 3}, {0, 1, 2, 3, 4, 5}};
+    for (int b = 0; b < 3; ++b)
       for (int i = 0; i < 6; ++i)
-        for (int j = 0; j < 6; ++j) {
-          ps.Rp_[b](i, j) = ps.R_(p[i], p[j]);
-          ps.kd_.R[b][i][j] = ps.R_(p[i], p[j]);
-        }
-    }
+        for (int j = 0; j < 6; ++j) ps.kd_.R[b][i][j] = ps.R_(perm[b][i], perm[b][j]);
     for (int r = 0; r < 4; ++r)
       for (int i = 0; i < 6; ++i) ps.kd_.K2[r][i] = ps.K2_(r, i);
     return ps;
   }
 
-  /// Planes evaluated together by lambda_batch (one SIMD-friendly block).
-  static constexpr int kBatch = 8;
+  /// Planes evaluated together by lambda_batch: one vector register of
+  /// lanes on this target (detail/simd.hpp), 1 without vector extensions.
+  static constexpr int kBatch = detail::simd_lanes<Scalar>();
 
   /// lambda of Eq. 21 for the plane with normal (a, b, g) (Eq. 18, branch of
   /// Eq. 20), in conditioned units. NaN for an invalid normal.
@@ -183,7 +162,7 @@ class PlaneSolver {
     Scalar p = 0, q = 0;
     const int br = K::classify(normal[0], normal[1], normal[2], p, q);
     if (br < 0) return std::numeric_limits<Scalar>::quiet_NaN();
-    return K::run(kd_, br, typename K::V(p), typename K::V(q))[0];
+    return K::run(kd_, br, p, q);
   }
 
   /// Whether the plane's constrained solution is a real ellipsoid.
@@ -192,9 +171,9 @@ class PlaneSolver {
     Scalar p = 0, q = 0;
     const int br = K::classify(normal[0], normal[1], normal[2], p, q);
     if (br < 0) return false;
-    typename K::B ok;
-    K::run(kd_, br, typename K::V(p), typename K::V(q), &ok);
-    return ok[0];
+    bool ok = false;
+    K::run(kd_, br, p, q, &ok);
+    return ok;
   }
 
   /// lambda (and optionally whether the solution is a real ellipsoid) for
@@ -229,52 +208,45 @@ class PlaneSolver {
       for (int br = 0; br < 3; ++br)
         for (int s = 0; s < cnt[br]; s += kBatch) {
           const int g = cnt[br] - s < kBatch ? cnt[br] - s : kBatch;
-          typename K::V p = K::V::Zero(), q = K::V::Zero();
-          for (int l = 0; l < g; ++l) p[l] = ps[br][s + l], q[l] = qs[br][s + l];
-          typename K::B ok;
+          // Unused tail lanes get a valid plane (p = q = 0); lanes never mix.
+          typename K::V p = K::P::bc(Scalar(0)), q = K::P::bc(Scalar(0));
+          for (int l = 0; l < g; ++l) K::P::set(p, l, ps[br][s + l]), K::P::set(q, l, qs[br][s + l]);
+          typename K::M ok{};
           const typename K::V lam = K::run(kd_, br, p, q, valid ? &ok : nullptr);
           for (int l = 0; l < g; ++l) {
-            out[idx[br][s + l]] = lam[l];
-            if (valid) valid[idx[br][s + l]] = ok[l];
+            out[idx[br][s + l]] = K::P::get(lam, l);
+            if (valid) valid[idx[br][s + l]] = K::P::get(ok, l);
           }
         }
     }
   }
 
-  /// Full solution (k, lambda) for a plane, in conditioned units.
+  /// Full solution (k, lambda) for a plane, in conditioned units: the
+  /// kernel's reduction and lambda (the same numbers lambda() gives), its
+  /// null vector w of R~ - lambda D scaled to w^T D w = 4AB - C^2 = 1, and
+  /// k2 = K2 k1.
   Result<PlaneSolution<Scalar>> solve(const Plane<Scalar>& plane) const {
-    Reduced r;
-    if (!reduce(plane.normal, r))
+    using K = detail::PlaneKernel<Scalar, 1>;
+    Scalar p = 0, q = 0;
+    const int br = K::classify(plane.normal[0], plane.normal[1], plane.normal[2], p, q);
+    if (br < 0)
       return make_error(ErrorCode::invalid_argument, "the plane normal must be finite and non-zero");
-    const Scalar lam = lambda_from(r.Rt);
+    typename K::Reduction r;
+    K::reduce(kd_, br, p, q, r);
+    const Scalar lam = K::lambda(r, std::isfinite(p) && std::isfinite(q));
     if (!std::isfinite(lam))
       return make_error(ErrorCode::no_positive_eigenvalue, "the reduced cubic has no real root");
-    // Null vector w of R~ - lambda D: the largest cross product of two rows.
-    Matrix3<Scalar> Q = r.Rt;
-    Q(0, 1) -= 2 * lam;
-    Q(1, 0) -= 2 * lam;
-    Q(2, 2) += lam;
-    const Vector3<Scalar> c0 = Q.row(0).cross(Q.row(1));
-    const Vector3<Scalar> c1 = Q.row(0).cross(Q.row(2));
-    const Vector3<Scalar> c2 = Q.row(1).cross(Q.row(2));
-    Vector3<Scalar> w = c0;
-    if (c1.squaredNorm() > w.squaredNorm()) w = c1;
-    if (c2.squaredNorm() > w.squaredNorm()) w = c2;
+    Scalar k1[6], w[3];
+    K::solution(r, br, lam, k1, w);
     const Scalar wdw = 4 * w[0] * w[1] - w[2] * w[2];
     if (!(wdw > 0) || !std::isfinite(wdw))
       return make_error(ErrorCode::no_positive_eigenvalue, "k^T M k is not positive");
-    w /= std::sqrt(wdw);
-    // z minimises k1^T R k1 given w; then k1 = (a, b, d) = w + Nw z, (c, e, f) = z.
-    const Vector3<Scalar> z = -(r.zz.solve(r.zw * w));
-    const Vector3<Scalar> abd = w + r.Nw * z;
-    Vector6<Scalar> k1p;
-    k1p << abd[0], abd[1], z[0], abd[2], z[1], z[2];
-    const int* perm = detail::branch_permutation(static_cast<Branch>(r.branch));
-    Vector6<Scalar> k1;
-    for (int i = 0; i < 6; ++i) k1[perm[i]] = k1p[i];
+    const Scalar s = Scalar(1) / std::sqrt(wdw);
     PlaneSolution<Scalar> sol;
-    sol.k.template head<6>() = k1;
-    sol.k.template tail<4>() = K2_ * k1;
+    for (int i = 0; i < 6; ++i) sol.k[i] = k1[i] * s;
+    sol.k.template tail<4>() = K2_ * sol.k.template head<6>();
+    if (!sol.k.allFinite())
+      return make_error(ErrorCode::no_positive_eigenvalue, "the reduced system is singular");
     sol.lambda = lam;
     sol.plane = plane;
     return sol;
@@ -288,74 +260,9 @@ class PlaneSolver {
   std::int64_t count() const { return n_; }
 
  private:
-  struct Reduced {
-    Matrix3<Scalar> Rt;  ///< R~ on w = (A, B, C)
-    Matrix3<Scalar> Nw;  ///< (a, b, d) = w + Nw (c, e, f)
-    Matrix3<Scalar> zw;  ///< R_zw' (3x3), rows z
-    Eigen::LDLT<Matrix3<Scalar>> zz;  ///< of R_zz'
-    int branch = 2;
-  };
-
-  /// Change of basis k1 -> (w, z) for the plane's branch and the Schur
-  /// complement onto w. In the permuted (z-branch) index order, w-indices are
-  /// (a, b, d) = (0, 1, 3) and z-indices (c, e, f) = (2, 4, 5).
-  bool reduce(const Vector3<Scalar>& n, Reduced& r) const {
-    const Scalar ax = std::abs(n[0]), ay = std::abs(n[1]), az = std::abs(n[2]);
-    int e, u, v;
-    if (az >= ax && az >= ay) {
-      e = 2, u = 0, v = 1;
-    } else if (ay >= ax) {
-      e = 1, u = 0, v = 2;
-    } else {
-      e = 0, u = 1, v = 2;
-    }
-    if (!(std::abs(n[e]) > 0) || !std::isfinite(n[e]) || !std::isfinite(n[u]) ||
-        !std::isfinite(n[v]))
-      return false;
-    r.branch = e;
-    const Scalar p = -n[u] / n[e], q = -n[v] / n[e];
-    const Matrix6<Scalar>& R = Rp_[e];
-    // A = a + p^2 c + p f, B = b + q^2 c + q e, C = d + 2pq c + p e + q f, so
-    // (a, b, d) = w - Nz (c, e, f):
-    r.Nw << -p * p, 0, -p,  //
-        -q * q, -q, 0,      //
-        -2 * p * q, -p, -q;
-    static const int wi[3] = {0, 1, 3}, zi[3] = {2, 4, 5};
-    Matrix3<Scalar> Rww, Rwz, Rzz;
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) {
-        Rww(i, j) = R(wi[i], wi[j]);
-        Rwz(i, j) = R(wi[i], zi[j]);
-        Rzz(i, j) = R(zi[i], zi[j]);
-      }
-    // Q = [[I, Nw], [0, I]] in (w, z) order; Q^T R Q blocks:
-    const Matrix3<Scalar> wz = Rww * r.Nw + Rwz;                     // (w, z) block
-    const Matrix3<Scalar> zz = r.Nw.transpose() * wz + Rwz.transpose() * r.Nw + Rzz;  // (z, z)
-    r.zw = wz.transpose();
-    r.zz.compute((zz + zz.transpose()) / 2);
-    if (r.zz.info() != Eigen::Success) return false;
-    r.Rt = Rww - wz * r.zz.solve(r.zw);
-    r.Rt = (r.Rt + r.Rt.transpose()).eval() / 2;
-    return r.Rt.allFinite();
-  }
-
-  /// Largest root of det(R~ - lambda D) = 0 with D = [[0 2 0] [2 0 0] [0 0 -1]]:
-  /// lambda^3 + (R22 - R01) lambda^2 + (adj01 - adj22 / 4) lambda - det R~ / 4 = 0,
-  /// the one non-negative root (docs/math.md, "Reduced 3x3 form").
-  static Scalar lambda_from(const Matrix3<Scalar>& R) {
-    const Scalar adj01 = R(0, 2) * R(1, 2) - R(0, 1) * R(2, 2);
-    const Scalar adj22 = R(0, 0) * R(1, 1) - R(0, 1) * R(0, 1);
-    const Scalar det = R(0, 0) * (R(1, 1) * R(2, 2) - R(1, 2) * R(1, 2)) -
-                       R(0, 1) * (R(0, 1) * R(2, 2) - R(1, 2) * R(0, 2)) +
-                       R(0, 2) * (R(0, 1) * R(1, 2) - R(1, 1) * R(0, 2));
-    return detail::largest_real_cubic_root<Scalar>(R(2, 2) - R(0, 1), adj01 - adj22 / 4,
-                                                   -det / 4);
-  }
-
   Matrix10<Scalar> S_ = Matrix10<Scalar>::Zero();
   Matrix6<Scalar> R_ = Matrix6<Scalar>::Zero();
   Eigen::Matrix<Scalar, 4, 6> K2_ = Eigen::Matrix<Scalar, 4, 6>::Zero();
-  Matrix6<Scalar> Rp_[3];
   detail::PlaneKernelData<Scalar> kd_{};
   std::int64_t n_ = 0;
 };

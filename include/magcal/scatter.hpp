@@ -114,12 +114,39 @@ class ScatterAccumulator {
   }
 
   /// Adds the rows of an N x 3 matrix (any storage order, any real Scalar).
+  /// Same sums as add() row by row (up to the order of the additions):
+  /// kBlock design vectors at a time go into a small matrix on the stack and
+  /// S += M M^T is one fixed-size product. O(1) memory, no heap.
   template <class Derived>
   void add_rows(const Eigen::MatrixBase<Derived>& X) {
     MAGCAL_ENSURE(X.cols() == 3, "add_rows: expected an N x 3 matrix");
-    for (Eigen::Index r = 0; r < X.rows(); ++r)
-      add(X.row(r).transpose().template cast<Scalar>());
+    const Eigen::Index N = X.rows();
+    Eigen::Index r = 0;
+    while (r < N && !has_origin_) add(X.row(r++).transpose().template cast<Scalar>());
+    Eigen::Matrix<Scalar, 10, kBlock> Mb;
+    while (r < N) {
+      int c = 0;
+      for (; c < kBlock && r < N; ++r) {
+        const Vector3<Scalar> x = X.row(r).transpose().template cast<Scalar>();
+        if (!x.allFinite()) {
+          if (bad_ == 0) first_bad_ = n_ + c + bad_;
+          ++bad_;
+          continue;
+        }
+        const Vector3<Scalar> y = (x - origin_) * prescale_;
+        Mb.col(c) << y[0] * y[0], y[1] * y[1], y[2] * y[2], y[0] * y[1], y[1] * y[2],
+            y[0] * y[2], y[0], y[1], y[2], Scalar(1);
+        ++c;
+      }
+      // Unused columns are zero: they add exact zeros.
+      for (int z = c; z < kBlock; ++z) Mb.col(z).setZero();
+      S_.noalias() += Mb * Mb.transpose();
+      n_ += c;
+    }
   }
+
+  /// Samples per block in add_rows.
+  static constexpr int kBlock = 32;
 
   /// Merges another accumulation (of other samples) into this one.
   void merge(const ScatterAccumulator& o) {
@@ -210,7 +237,8 @@ class ScatterAccumulator {
   }
 
  private:
-  Matrix10<Scalar> S_ = Matrix10<Scalar>::Zero();  // upper triangle used
+  Matrix10<Scalar> S_ = Matrix10<Scalar>::Zero();  // upper triangle used (add_rows also
+                                                    // fills the lower one, never read)
   Vector3<Scalar> origin_ = Vector3<Scalar>::Zero();
   Scalar prescale_ = Scalar(1);
   std::int64_t n_ = 0;
