@@ -176,10 +176,11 @@ Result<GaResult> run_ga(const Fitness& fitness, const GaSettings& set, const Bac
   const double sig_decay =
       G > 1 ? std::pow(set.mutation_sigma_final / set.mutation_sigma, 1.0 / (G - 1)) : 1.0;
 
+  const detail::FastMod modP(static_cast<std::uint32_t>(P));
   auto tournament = [&](detail::Rng& rng) {
-    int w = rng.below(P);
+    int w = rng.below(modP);
     for (int t = 1; t < set.tournament; ++t) {
-      const int c = rng.below(P);
+      const int c = rng.below(modP);
       if (fit[static_cast<std::size_t>(c)] > fit[static_cast<std::size_t>(w)]) w = c;
     }
     return w;

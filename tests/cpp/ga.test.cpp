@@ -316,3 +316,17 @@ TEST_CASE("fit_ga with GaSettings::fast() and the full paper preset", "[ga][pape
   // last digits: both converge on the same optimum).
   CHECK(paper->ga.fitness >= fast->ga.fitness * (1 - 1e-9));
 }
+
+TEST_CASE("FastMod gives x % d exactly (the GA's tournament draws)", "[ga]") {
+  std::mt19937_64 rng(5);
+  for (const std::uint32_t d : {1u, 2u, 3u, 7u, 80u, 600u, 601u, 1024u, 65537u, 2147483647u,
+                                4294967295u}) {
+    const magcal::detail::FastMod m(d);
+    for (std::uint32_t x : {0u, 1u, d - 1, d, d + 1, 2147483647u, 4294967295u})
+      CHECK(m.mod(x) == x % d);
+    for (int i = 0; i < 2000; ++i) {
+      const auto x = static_cast<std::uint32_t>(rng());
+      CHECK(m.mod(x) == x % d);
+    }
+  }
+}

@@ -35,16 +35,15 @@ struct PlaneKernel {
   /// and the slopes (p, q) of the eliminated coordinate over the other two.
   /// Returns -1 for an invalid normal.
   static MAGCAL_ALWAYS_INLINE int classify(Scalar nx, Scalar ny, Scalar nz, Scalar& p, Scalar& q) {
+    // Branch-free selects (random normals make a branch unpredictable):
+    // z: (e, u, v) = (z, x, y), y: (y, x, z), x: (x, y, z).
     const Scalar ax = std::abs(nx), ay = std::abs(ny), az = std::abs(nz);
-    int br;
-    Scalar ne, nu, nv;
-    if (az >= ax && az >= ay) {
-      br = 2, ne = nz, nu = nx, nv = ny;
-    } else if (ay >= ax) {
-      br = 1, ne = ny, nu = nx, nv = nz;
-    } else {
-      br = 0, ne = nx, nu = ny, nv = nz;
-    }
+    const bool bz = (az >= ax) & (az >= ay);
+    const bool by = !bz & (ay >= ax);
+    const int br = bz ? 2 : (by ? 1 : 0);
+    const Scalar ne = bz ? nz : (by ? ny : nx);
+    const Scalar nu = (bz | by) ? nx : ny;
+    const Scalar nv = bz ? ny : nz;
     if (!(ne != 0) || !std::isfinite(nx) || !std::isfinite(ny) || !std::isfinite(nz)) return -1;
     p = -nu / ne;
     q = -nv / ne;

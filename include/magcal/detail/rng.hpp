@@ -15,6 +15,26 @@ inline std::uint64_t mix64(std::uint64_t z) {
   return z ^ (z >> 31);
 }
 
+/// x % d for a fixed d > 0 and 32-bit x, exactly, by a multiplication
+/// (Lemire, Kaser and Kurz's direct remainder) where 128-bit products exist.
+class FastMod {
+ public:
+  explicit FastMod(std::uint32_t d) : d_(d), m_(~std::uint64_t(0) / d + 1) {}
+  std::uint32_t mod(std::uint32_t x) const {
+#if defined(__SIZEOF_INT128__)
+    const std::uint64_t low = m_ * x;
+    return static_cast<std::uint32_t>((static_cast<unsigned __int128>(low) * d_) >> 64);
+#else
+    return x % d_;
+#endif
+  }
+  std::uint32_t divisor() const { return d_; }
+
+ private:
+  std::uint32_t d_;
+  std::uint64_t m_;
+};
+
 /// A random stream derived from (seed, a, b): every GA slot in every
 /// generation draws from its own stream, so results do not depend on which
 /// thread computes which slot.
@@ -36,6 +56,8 @@ class Rng {
   double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
   /// Uniform integer in [0, n).
   int below(int n) { return static_cast<int>((next() >> 33) % static_cast<std::uint64_t>(n)); }
+  /// The same number as below(m.divisor()), without a division.
+  int below(const FastMod& m) { return static_cast<int>(m.mod(static_cast<std::uint32_t>(next() >> 33))); }
   /// Approximately standard normal: the sum of four 16-bit uniforms from
   /// one draw (Irwin-Hall), centred and scaled to unit variance. Bounded
   /// by +-3.46; cheap (no log or cos), which is what a mutation step needs.
