@@ -132,7 +132,10 @@ TEST_CASE("streaming (add) and batch (condition_samples) give the same fit", "[s
     acc_rows.add_rows(X);
     CHECK(acc.count() == X.rows());
     CHECK(acc.origin() == Eigen::Vector3d(X.row(0).transpose()));  // first sample
-    CHECK((acc.raw() - acc_rows.raw()).norm() == 0.0);
+    // add_rows sums blocks of samples (ScatterAccumulator::kBlock): the same
+    // sums in another order, equal up to rounding.
+    CHECK(acc_rows.count() == acc.count());
+    CHECK(rel(acc_rows.raw(), acc.raw()) < 1e-13);
     const auto stream = acc.conditioned();
     REQUIRE(batch.ok());
     REQUIRE(stream.ok());
@@ -313,4 +316,30 @@ TEST_CASE("conditioning reports too few, non-finite and degenerate samples",
     CHECK(cp.code() == ErrorCode::degenerate);
     CHECK(contains(cp.message().c_str(), "plane"));
   }
+}
+
+TEST_CASE("add_rows in blocks: same count and non-finite bookkeeping as add row by row", "[scatter]") {
+  const auto c0 = noisy_case(0.01, 203, 1.0, 12);  // not a multiple of the block
+  Eigen::MatrixXd X = c0.X;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (const int r : {0, 31, 32, 33, 100, 202}) X(r, r % 3) = nan;  // first row too
+  ScatterAccumulator<double> acc, acc_rows;
+  for (Eigen::Index r = 0; r < X.rows(); ++r) acc.add(Eigen::Vector3d(X.row(r).transpose()));
+  acc_rows.add_rows(X);
+  CHECK(acc_rows.count() == acc.count());
+  CHECK(acc_rows.count() == 197);
+  CHECK(acc_rows.non_finite_count() == 6);
+  CHECK(acc_rows.first_non_finite() == acc.first_non_finite());
+  CHECK(acc_rows.first_non_finite() == 0);
+  CHECK(acc_rows.origin() == acc.origin());
+  CHECK(rel(acc_rows.raw(), acc.raw()) < 1e-13);
+  // Clean samples: same again, and feeding in chunks changes nothing.
+  const Eigen::MatrixXd Y = c0.X;
+  ScatterAccumulator<double> one, chunks;
+  one.add_rows(Y);
+  chunks.add_rows(Y.topRows(50));
+  chunks.add_rows(Y.middleRows(50, 100));
+  chunks.add_rows(Y.bottomRows(53));
+  CHECK(chunks.count() == 203);
+  CHECK(rel(chunks.raw(), one.raw()) < 1e-13);
 }
