@@ -179,7 +179,11 @@ class PlaneSolver {
   /// lambda (and optionally whether the solution is a real ellipsoid) for
   /// `count` normals. Planes are grouped by Eq. 20 branch and evaluated
   /// kBatch at a time across SIMD lanes; every plane's result is the same
-  /// whatever its neighbours (lane-wise operations only). No heap.
+  /// whatever its neighbours or its position (lane-wise operations only).
+  /// No heap. It equals lambda() bit for bit unless the compiler contracts
+  /// a * b + c into FMAs (e.g. g++ with -march=native on an FMA machine),
+  /// which it may do differently in the scalar and the vector code: then
+  /// the two agree to rounding (about 1e-13 relative in double).
   template <class NormalScalar>
   void lambda_batch(const Eigen::Matrix<NormalScalar, 3, 1>* normals, Scalar* out, int count,
                     bool* valid = nullptr) const {
