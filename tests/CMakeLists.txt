@@ -34,7 +34,9 @@ else()
 endif()
 
 # A C++ program built against the installed package, run as a test: the
-# consumer side of find_package(magcal CONFIG REQUIRED).
+# consumer side of find_package(magcal CONFIG REQUIRED). Not in the sanitizer
+# build (it tests packaging, not code, and the Release build runs it).
+if(NOT MAGCAL_SANITIZE)
 add_test(NAME install_and_consume
   COMMAND ${CMAKE_COMMAND}
     -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
@@ -42,3 +44,4 @@ add_test(NAME install_and_consume
     -DGENERATOR=${CMAKE_GENERATOR}
     -DEIGEN_DIR=${Eigen3_DIR}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/consume/run.cmake)
+endif()

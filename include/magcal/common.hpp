@@ -62,4 +62,9 @@ struct Constants {
 /// generically nonsingular.
 constexpr std::ptrdiff_t kMinSamples = 10;
 
+/// Largest rounding of the samples in the computation's Scalar type,
+/// eps * |x| / spread, that the fits accept (ErrorCode::numerical_range
+/// beyond it: float with a hard-iron offset of more than ~1e5 spreads).
+constexpr double kMaxQuantisation = 1e-2;
+
 }  // namespace magcal

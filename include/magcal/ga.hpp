@@ -69,7 +69,8 @@ struct GaSettings {
       return make_error(ErrorCode::invalid_argument, "final_temperature_ratio must be in (0, 1]");
     if (!(final_mutation_ratio >= 0 && final_mutation_ratio <= 1))
       return make_error(ErrorCode::invalid_argument, "final_mutation_ratio must be in [0, 1]");
-    if (!(mutation_sigma > 0) || !(mutation_sigma_final > 0) || !std::isfinite(mutation_sigma))
+    if (!(mutation_sigma > 0) || !(mutation_sigma_final > 0) || !std::isfinite(mutation_sigma) ||
+        !std::isfinite(mutation_sigma_final))
       return make_error(ErrorCode::invalid_argument, "mutation sigmas must be positive");
     if (tournament < 1)
       return make_error(ErrorCode::invalid_argument, "tournament size must be at least 1");

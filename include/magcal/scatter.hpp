@@ -180,6 +180,20 @@ class ScatterAccumulator {
       return make_error(ErrorCode::degenerate,
                         "all samples are identical: rotate the sensor through many "
                         "orientations while recording");
+    // Rounding of the samples themselves in this Scalar type: a sample of
+    // magnitude |x| is only known to eps |x|. Relative to the spread of the
+    // cloud that is eps |x| / rms; beyond kMaxQuantisation the fit would
+    // mostly see rounding (in float: offsets beyond ~1e5 spreads).
+    {
+      const Scalar rms = std::sqrt(var) / prescale_;
+      const Scalar far = (origin_ + mean / prescale_).norm() + rms;
+      if (!(Constants<Scalar>::eps() * far <= Scalar(kMaxQuantisation) * rms))
+        return make_error(ErrorCode::numerical_range,
+                          "the samples' offset is too large for their spread in this "
+                          "floating-point type (float keeps about 7 digits, so the samples are "
+                          "rounded to a visible fraction of the field); use double, or subtract "
+                          "an approximate offset (e.g. the mean) before calibrating");
+    }
     // Exact power of two near 1 / RMS radius.
     int e = 0;
     std::frexp(std::sqrt(var), &e);
