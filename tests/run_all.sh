@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Installs what magcal's tests need on a fresh Debian/Ubuntu machine, then
-# builds and runs every test: the C++ suite (Catch2, ctest) and the Python
-# suite (pytest) against a fresh `pip install .[test,plot]`.
+# builds and runs every test: the C++ suite (Catch2, ctest) in Release, the
+# same suite under AddressSanitizer + UBSan (a separate -O1 build), and the
+# Python suite (pytest) against a fresh, sanitizer-free `pip install .[test,plot]`.
 #   bash tests/run_all.sh            # everything
-#   MAGCAL_SKIP_PYTHON=1 bash tests/run_all.sh   # C++ only
+#   MAGCAL_SKIP_PYTHON=1 bash tests/run_all.sh     # C++ only
+#   MAGCAL_SKIP_SANITIZE=1 bash tests/run_all.sh   # without the sanitizer build
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
@@ -32,6 +34,19 @@ cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DMAGCAL_BUILD_TESTS=ON -DMAGCAL_BUILD_EXAMPLES=ON >/dev/null
 cmake --build "$build" -j "$jobs"
 (cd "$build" && ctest --output-on-failure -j "$jobs" --no-tests=error)
+
+# 2b. C++ under ASan + UBSan (docs/robustness.md): the whole Catch2 suite and
+# the fuzz corpus replay, at -O1 with Eigen's assertions on; no examples and
+# no install test (packaging is tested above).
+if [ "${MAGCAL_SKIP_SANITIZE:-0}" != 1 ]; then
+  echo "== C++ tests under AddressSanitizer + UBSan"
+  cmake -S . -B "$build-asan" -G Ninja -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 \
+    -DMAGCAL_BUILD_TESTS=ON -DMAGCAL_SANITIZE=ON >/dev/null
+  cmake --build "$build-asan" -j "$jobs"
+  (cd "$build-asan" &&
+    ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+    ctest --output-on-failure -j "$jobs" --no-tests=error)
+fi
 
 # 3. Python: a fresh virtual environment, pip install .[test,plot], pytest.
 if [ "${MAGCAL_SKIP_PYTHON:-0}" != 1 ]; then

@@ -49,7 +49,11 @@ Rows::Rows(py::handle obj, const char* name, const char* rows, bool float64_only
                          py::str(a.dtype()).cast<std::string>());
   if (a.ndim() != 2 || a.shape(1) != 3)
     throw py::value_error(std::string(name) + " must have shape " + expected + ", got " +
-                          shape_string(a));
+                          shape_string(a) +
+                          (a.ndim() == 2 && a.shape(0) == 3
+                               ? std::string(": one sample per row; it looks transposed, pass ") +
+                                     name + ".T"
+                               : std::string()));
   if (viewable<double>(a)) {
     f32_ = false;
   } else if (!float64_only && viewable<float>(a)) {

@@ -7,6 +7,7 @@
 #include <magcal/li_griffiths.hpp>
 
 #include "catch.hpp"
+#include "methods_instances.hpp"
 #include "methods_util.hpp"
 #include "synthetic.hpp"
 

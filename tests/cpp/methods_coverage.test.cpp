@@ -14,6 +14,7 @@
 #include <magcal/methods.hpp>
 
 #include "catch.hpp"
+#include "methods_instances.hpp"
 #include "methods_util.hpp"
 #include "synthetic.hpp"
 

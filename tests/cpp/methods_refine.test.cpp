@@ -9,6 +9,7 @@
 #include <magcal/uncertainty.hpp>
 
 #include "catch.hpp"
+#include "methods_instances.hpp"
 #include "methods_util.hpp"
 #include "synthetic.hpp"
 
