@@ -56,6 +56,11 @@ if(MAGCAL_BUILD_TESTS OR MAGCAL_BUILD_BENCH OR MAGCAL_BUILD_EXAMPLES OR MAGCAL_B
     target_compile_options(magcal_dev INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
                                                 -fno-sanitize-recover=all)
     target_link_options(magcal_dev INTERFACE -fsanitize=address,undefined)
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+      # GCC 12's flow analysis under -fsanitize reports uninitialised reads
+      # inside libstdc++ (std::regex in Catch2's runner) that are not there.
+      target_compile_options(magcal_dev INTERFACE -Wno-maybe-uninitialized)
+    endif()
   endif()
   set(MAGCAL_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/python/magcal/data" CACHE PATH
       "Folder with the bundled real recordings")
