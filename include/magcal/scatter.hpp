@@ -186,7 +186,9 @@ class ScatterAccumulator {
     // mostly see rounding (in float: offsets beyond ~1e5 spreads).
     {
       const Scalar rms = std::sqrt(var) / prescale_;
-      const Scalar far = (origin_ + mean / prescale_).norm() + rms;
+      // Largest |coordinate| of the centre (a norm could overflow for
+      // samples beyond 1e154 that conditioning handles fine).
+      const Scalar far = (origin_ + mean / prescale_).cwiseAbs().maxCoeff() + rms;
       if (!(Constants<Scalar>::eps() * far <= Scalar(kMaxQuantisation) * rms))
         return make_error(ErrorCode::numerical_range,
                           "the samples' offset is too large for their spread in this "
