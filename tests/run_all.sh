@@ -35,9 +35,9 @@ cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
 cmake --build "$build" -j "$jobs"
 (cd "$build" && ctest --output-on-failure -j "$jobs" --no-tests=error)
 
-# 2b. C++ under ASan + UBSan (docs/robustness.md): the whole Catch2 suite and
-# the fuzz corpus replay, at -O1 with Eigen's assertions on; no examples and
-# no install test (packaging is tested above).
+# 2b. C++ under ASan + UBSan (docs/robustness.md): the whole Catch2 suite at
+# -O1 with Eigen's assertions on; no examples, no install test (packaging is
+# tested above) and no fuzz replay (compile cost; it runs in step 2).
 if [ "${MAGCAL_SKIP_SANITIZE:-0}" != 1 ]; then
   echo "== C++ tests under AddressSanitizer + UBSan"
   cmake -S . -B "$build-asan" -G Ninja -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 \

@@ -5,11 +5,14 @@
 #    built with ASan and UBSan.
 set(_fuzz_dir ${CMAKE_CURRENT_SOURCE_DIR})
 
-if(MAGCAL_BUILD_TESTS)
+# fuzz_entry.cpp instantiates every method for double and float: ~6 CPU
+# minutes and ~5 GB with g++ -O0 and ASan (measured), so the replay is built
+# once, in the plain test build, at -O0 (it only checks results; the corpus
+# runs in seconds). The sanitizers see the corpus in the libFuzzer build.
+if(MAGCAL_BUILD_TESTS AND NOT MAGCAL_SANITIZE)
   add_executable(magcal_fuzz_replay fuzz_replay.cpp fuzz_entry.cpp)
   target_link_libraries(magcal_fuzz_replay PRIVATE magcal_dev)
-  # Only correctness is tested here: -O1 compiles in a third of -O3's time.
-  set_source_files_properties(fuzz_entry.cpp PROPERTIES COMPILE_OPTIONS -O1)
+  set_source_files_properties(fuzz_entry.cpp PROPERTIES COMPILE_OPTIONS -O0)
   add_test(NAME fuzz_corpus_replay COMMAND magcal_fuzz_replay ${_fuzz_dir}/corpus)
 endif()
 
