@@ -7,7 +7,8 @@ option(MAGCAL_BUILD_BENCH "Build the benchmark suite" OFF)
 option(MAGCAL_BUILD_EXAMPLES "Build the examples" OFF)
 option(MAGCAL_BUILD_PYTHON "Build the Python extension (used by pip install)" OFF)
 option(MAGCAL_WITH_OPENMP "Use OpenMP for the parallel GA when available" ON)
-option(MAGCAL_SANITIZE "Build tests with AddressSanitizer and UBSan" OFF)
+option(MAGCAL_SANITIZE "Build tests, examples and benchmarks with AddressSanitizer and UBSan" OFF)
+option(MAGCAL_BUILD_FUZZ "Build the libFuzzer target tests/fuzz (clang only)" OFF)
 
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
@@ -38,7 +39,8 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/magcalConfig.cmake
         DESTINATION ${CMAKE_INSTALL_DATADIR}/magcal/cmake)
 
 # Everything below is for magcal's own builds, not for consumers.
-if(MAGCAL_BUILD_TESTS OR MAGCAL_BUILD_BENCH OR MAGCAL_BUILD_EXAMPLES OR MAGCAL_BUILD_PYTHON)
+if(MAGCAL_BUILD_TESTS OR MAGCAL_BUILD_BENCH OR MAGCAL_BUILD_EXAMPLES OR MAGCAL_BUILD_PYTHON
+   OR MAGCAL_BUILD_FUZZ)
   add_library(magcal_dev INTERFACE)
   target_link_libraries(magcal_dev INTERFACE magcal::magcal)
   if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
@@ -54,6 +56,11 @@ if(MAGCAL_BUILD_TESTS OR MAGCAL_BUILD_BENCH OR MAGCAL_BUILD_EXAMPLES OR MAGCAL_B
     target_compile_options(magcal_dev INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
                                                 -fno-sanitize-recover=all)
     target_link_options(magcal_dev INTERFACE -fsanitize=address,undefined)
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+      # GCC 12's flow analysis under -fsanitize reports uninitialised reads
+      # inside libstdc++ (std::regex in Catch2's runner) that are not there.
+      target_compile_options(magcal_dev INTERFACE -Wno-maybe-uninitialized)
+    endif()
   endif()
   set(MAGCAL_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/python/magcal/data" CACHE PATH
       "Folder with the bundled real recordings")
@@ -64,6 +71,9 @@ endif()
 if(MAGCAL_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(MAGCAL_BUILD_FUZZ OR MAGCAL_BUILD_TESTS)
+  add_subdirectory(tests/fuzz)
 endif()
 if(MAGCAL_BUILD_BENCH)
   add_subdirectory(bench)
