@@ -53,7 +53,13 @@ if(MAGCAL_BUILD_TESTS OR MAGCAL_BUILD_BENCH OR MAGCAL_BUILD_EXAMPLES OR MAGCAL_B
     endif()
   endif()
   if(MAGCAL_SANITIZE)
+    # UBSan without its alignment, null and vptr checks: they make UBSan's
+    # compile cost on Eigen code about 1.5x (measured on one test file: 17.0
+    # against 11.4 s at -O1) and add nothing here: Eigen's own assertions
+    # (on in this build: no NDEBUG) check the alignment of fixed-size
+    # objects, ASan reports a null dereference, magcal has no virtual functions.
     target_compile_options(magcal_dev INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+                                                -fno-sanitize=alignment,null,vptr
                                                 -fno-sanitize-recover=all)
     target_link_options(magcal_dev INTERFACE -fsanitize=address,undefined)
     if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")

@@ -9,8 +9,22 @@ else()
 endif()
 
 file(GLOB MAGCAL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/*.test.cpp)
-add_executable(magcal_tests cpp/main.cpp ${MAGCAL_TEST_SOURCES})
+# The heavy method templates, instantiated once (cpp/methods_instances.hpp)
+# and shared by the test runner and the fuzz-corpus replay (tests/fuzz).
+set(_magcal_method_instances
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/instances_methods_double.test.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/instances_methods_float.test.cpp)
+list(REMOVE_ITEM MAGCAL_TEST_SOURCES ${_magcal_method_instances})
+add_library(magcal_method_instances OBJECT ${_magcal_method_instances})
+target_link_libraries(magcal_method_instances PRIVATE magcal_dev)
+add_executable(magcal_tests cpp/main.cpp ${MAGCAL_TEST_SOURCES}
+  $<TARGET_OBJECTS:magcal_method_instances>)
 target_link_libraries(magcal_tests PRIVATE magcal_dev)
+if(MAGCAL_SANITIZE)
+  # Catch2's runner is not what the sanitizers are for, and instrumented it
+  # is the slowest file of the build (139 s against 22 s, measured).
+  set_source_files_properties(cpp/main.cpp PROPERTIES COMPILE_OPTIONS -fno-sanitize=all)
+endif()
 target_compile_definitions(magcal_tests PRIVATE
   MAGCAL_CATCH_MAJOR=${MAGCAL_CATCH_MAJOR}
   MAGCAL_DATA_DIR="${MAGCAL_DATA_DIR}"

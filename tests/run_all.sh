@@ -37,7 +37,7 @@ cmake --build "$build" -j "$jobs"
 
 # 2b. C++ under ASan + UBSan (docs/robustness.md): the whole Catch2 suite at
 # -O1 with Eigen's assertions on; no examples, no install test (packaging is
-# tested above) and no fuzz replay (compile cost; it runs in step 2).
+# tested above); the fuzz-corpus replay runs here too.
 if [ "${MAGCAL_SKIP_SANITIZE:-0}" != 1 ]; then
   echo "== C++ tests under AddressSanitizer + UBSan"
   cmake -S . -B "$build-asan" -G Ninja -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 \

@@ -5,14 +5,15 @@
 #    built with ASan and UBSan.
 set(_fuzz_dir ${CMAKE_CURRENT_SOURCE_DIR})
 
-# fuzz_entry.cpp instantiates every method for double and float: ~6 CPU
-# minutes and ~5 GB with g++ -O0 and ASan (measured), so the replay is built
-# once, in the plain test build, at -O0 (it only checks results; the corpus
-# runs in seconds). The sanitizers see the corpus in the libFuzzer build.
-if(MAGCAL_BUILD_TESTS AND NOT MAGCAL_SANITIZE)
-  add_executable(magcal_fuzz_replay fuzz_replay.cpp fuzz_entry.cpp)
+# The replay links the method instantiations the test runner compiles
+# anyway (magcal_method_instances, tests/CMakeLists.txt), so fuzz_entry.cpp
+# itself is cheap, and it runs in the sanitizer build too.
+if(MAGCAL_BUILD_TESTS)
+  add_executable(magcal_fuzz_replay fuzz_replay.cpp fuzz_entry.cpp
+    $<TARGET_OBJECTS:magcal_method_instances>)
   target_link_libraries(magcal_fuzz_replay PRIVATE magcal_dev)
-  set_source_files_properties(fuzz_entry.cpp PROPERTIES COMPILE_OPTIONS -O0)
+  target_compile_definitions(magcal_fuzz_replay PRIVATE MAGCAL_FUZZ_SHARED_INSTANCES=1)
+  target_include_directories(magcal_fuzz_replay PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)
   add_test(NAME fuzz_corpus_replay COMMAND magcal_fuzz_replay ${_fuzz_dir}/corpus)
 endif()
 

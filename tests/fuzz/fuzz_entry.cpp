@@ -24,6 +24,11 @@
 #include <limits>
 
 #include <magcal/magcal.hpp>
+#ifdef MAGCAL_FUZZ_SHARED_INSTANCES
+// The corpus replay links the method instantiations of the test runner
+// (tests/cpp/instances_methods_*.test.cpp) instead of compiling its own.
+#include "methods_instances.hpp"
+#endif
 
 namespace magcal_fuzz {
 namespace {
