@@ -65,7 +65,12 @@ if(MAGCAL_BUILD_TESTS OR MAGCAL_BUILD_BENCH OR MAGCAL_BUILD_EXAMPLES OR MAGCAL_B
     if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
       # GCC 12's flow analysis under -fsanitize reports uninitialised reads
       # inside libstdc++ (std::regex in Catch2's runner) that are not there.
-      target_compile_options(magcal_dev INTERFACE -Wno-maybe-uninitialized)
+      # With -fsanitize, GCC 12 also flags the deliberate truncation of
+      # format_error into a small buffer (tests/cpp/model.test.cpp). The
+      # warnings are checked, with -Werror, by the normal build; this build
+      # is for the run-time checks, so its warnings are not errors.
+      target_compile_options(magcal_dev INTERFACE -Wno-maybe-uninitialized -Wno-format-truncation
+                                                  -Wno-error)
     endif()
   endif()
   set(MAGCAL_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/python/magcal/data" CACHE PATH
