@@ -347,7 +347,7 @@ SINGLE_ELLIPSE_THICKNESS = 1.5
 
 @_method(
     "auto",
-    "the default: ALS and Li-Griffiths starts refined geometrically (Sampson), with a coverage verdict",
+    "the default: ALS, Li-Griffiths and sphere starts refined geometrically (Sampson), with a coverage verdict",
     {**ALS_OPTIONS, **REFINE_OPTIONS, "refuse_planar": False, "diagnose": True},
 )
 def _run_auto(

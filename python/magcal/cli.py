@@ -92,7 +92,10 @@ def format_report(cal: Calibration, samples: Samples) -> str:
         f"(spread {100 * d['norm_spread']:.3g} %); raw |m - b| spread {100 * raw_spread:.3g} %"
     )
     if "verdict" in d:
-        lines.append(f"verdict   {d['verdict']}: {d['reason']}")
+        reason = str(d["reason"])
+        if reason.startswith(f"{d['verdict']}: "):  # the reason may repeat the verdict
+            reason = reason[len(d["verdict"]) + 2 :]
+        lines.append(f"verdict   {d['verdict']}: {reason}")
     if "ga_evaluations" in d:
         hist = d.get("fitness_history") or [float("nan")]
         lines.append(
