@@ -217,7 +217,7 @@ def test_cli_methods(tmp_path, noisy, capsys):
     np.savetxt(f, X, delimiter=",", header="mx,my,mz", comments="")
     assert cli.main(["fit", str(f), "--method", "auto"]) == 0
     out = capsys.readouterr().out
-    assert "method    auto:" in out and "verdict   good: good:" in out
+    assert "method    auto:" in out and "verdict   good: " in out and "good: good:" not in out
     assert cli.main(["fit", str(f), "--method", "ga-scale-free", "--preset", "fast", "--threads", "1"]) == 0
     assert "preset 'fast'" in capsys.readouterr().out
     try:
