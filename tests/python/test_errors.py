@@ -25,10 +25,12 @@ CASES = {
         dict(samples=np.c_[np.cos(_t), np.sin(_t), _z], method="plane"),  # a cylinder
         "the fitted quadric is not an ellipsoid",
     ),
-    "no_positive_eigenvalue": (
-        dict(samples=np.c_[_t, _z, _t**2 + _z**2], method="plane", plane=(1, 0, 0)),  # a paraboloid
-        "no positive eigenvalue for this plane (Eq. 21)",
-    ),
+    # no_positive_eigenvalue: no Python input is known to reach it since the
+    # plane kernel's rewrite (its Newton iteration starts at an upper bound of
+    # the cubic's roots and finds the root >= 0 for every non-degenerate
+    # scatter; the paraboloid samples that used to reach it now get an
+    # ellipsoid through them: calibrated-norm spread 2.5e-14, measured). The
+    # code stays in the C++ API; see the session notes.
     "invalid_argument": (dict(samples=_u, method="ga", population=1), "invalid argument: population must be at least 2"),
     "numerical_range": (
         dict(samples=_u * 1e20, method="ga", dtype="float32"),
