@@ -51,16 +51,6 @@ Eigen::LLT<Mat> robust_llt(const Mat& A) {
   return llt;
 }
 
-/// k-index permutation that maps a branch onto the z-branch: the x-branch
-/// eliminates x from (X, Y, Z) = (y, z, x), the y-branch (X, Y, Z) = (x, z, y).
-/// k^P_i = k_{perm[i]}, indices into [a b c d e f] = [x2 y2 z2 xy yz xz].
-inline const int* branch_permutation(Branch b) {
-  static const int px[6] = {1, 2, 0, 4, 5, 3};
-  static const int py[6] = {0, 2, 1, 5, 4, 3};
-  static const int pz[6] = {0, 1, 2, 3, 4, 5};
-  return b == Branch::x ? px : (b == Branch::y ? py : pz);
-}
-
 }  // namespace detail
 
 /// Reference path: the 10x10 generalized eigenproblem of Eq. 21, with M
@@ -139,13 +129,14 @@ class PlaneSolver {
     if (!ps.R_.allFinite())
       return make_error(ErrorCode::numerical_range,
                         "the reduced scatter matrix overflows this floating-point type; use double");
-    // The permutations of branch_permutation() as one local table: the loop
-    // through that function's pointers came out wrong for the y-branch in a
-    // g++ 12 -O2 -march=native (AVX-512) build (not reduced further).
-    constexpr int perm[3][6] = {{1, 2, 0, 4, 5, 3}, {0, 2, 1, 5, 4, 3}, {0, 1, 2, 3, 4, 5}};
+    // One table (detail::kBranchPermutation), indexed directly: a loop
+    // through per-branch pointers to static arrays came out wrong for the
+    // y-branch in a g++ 12 -O2 -march=native (AVX-512) build (not reduced).
     for (int b = 0; b < 3; ++b)
       for (int i = 0; i < 6; ++i)
-        for (int j = 0; j < 6; ++j) ps.kd_.R[b][i][j] = ps.R_(perm[b][i], perm[b][j]);
+        for (int j = 0; j < 6; ++j)
+          ps.kd_.R[b][i][j] =
+              ps.R_(detail::kBranchPermutation[b][i], detail::kBranchPermutation[b][j]);
     for (int r = 0; r < 4; ++r)
       for (int i = 0; i < 6; ++i) ps.kd_.K2[r][i] = ps.K2_(r, i);
     return ps;

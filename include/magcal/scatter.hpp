@@ -133,10 +133,7 @@ class ScatterAccumulator {
           ++bad_;
           continue;
         }
-        const Vector3<Scalar> y = (x - origin_) * prescale_;
-        Mb.col(c) << y[0] * y[0], y[1] * y[1], y[2] * y[2], y[0] * y[1], y[1] * y[2],
-            y[0] * y[2], y[0], y[1], y[2], Scalar(1);
-        ++c;
+        Mb.col(c++) = design_vector<Scalar>(Vector3<Scalar>((x - origin_) * prescale_));
       }
       // Unused columns are zero: they add exact zeros.
       for (int z = c; z < kBlock; ++z) Mb.col(z).setZero();

@@ -17,8 +17,15 @@
 namespace magcal {
 namespace detail {
 
+/// k-index permutation that maps a branch onto the z-branch: the x-branch
+/// eliminates x from (X, Y, Z) = (y, z, x), the y-branch (X, Y, Z) = (x, z, y).
+/// k^P_i = k_{kBranchPermutation[branch][i]}, indices into
+/// [a b c d e f] = [x2 y2 z2 xy yz xz]; branch 0 = x, 1 = y, 2 = z.
+inline constexpr int kBranchPermutation[3][6] = {
+    {1, 2, 0, 4, 5, 3}, {0, 2, 1, 5, 4, 3}, {0, 1, 2, 3, 4, 5}};
+
 /// The data-only inputs: R (Schur complement, 6x6) permuted for each branch
-/// (branch_permutation), and k2 = K2 k1 for the ellipsoid test.
+/// (kBranchPermutation), and k2 = K2 k1 for the ellipsoid test.
 template <class Scalar>
 struct PlaneKernelData {
   Scalar R[3][6][6];
@@ -195,12 +202,10 @@ struct PlaneKernel {
     const V z2 = -t2;
     const V z1 = -t1 - r.l21 * z2;
     const V z0 = -t0 - r.l10 * z1 - r.l20 * z2;
-    // (a, b, d) = w + Nw z in the permuted order, then un-permute:
-    // k1[perm[i]] = kp[i]; x: {1,2,0,4,5,3}, y: {0,2,1,5,4,3}, z: identity.
+    // (a, b, d) = w + Nw z in the permuted order, then un-permute.
     const V kp[6] = {w[0] - r.pp * z0 - r.p * z2, w[1] - r.qq * z0 - r.q * z1, z0,
                      w[2] - r.pq2 * z0 - r.p * z1 - r.q * z2, z1, z2};
-    constexpr int perm[3][6] = {{1, 2, 0, 4, 5, 3}, {0, 2, 1, 5, 4, 3}, {0, 1, 2, 3, 4, 5}};
-    for (int i = 0; i < 6; ++i) k1[perm[br][i]] = kp[i];
+    for (int i = 0; i < 6; ++i) k1[kBranchPermutation[br][i]] = kp[i];
   }
 
   /// Whether the solution k1 (any scale, k2 = K2 k1) is a real ellipsoid
