@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <cmath>
+#include <utility>
 #include <vector>
 
 #include "magcal/fitness.hpp"
@@ -132,10 +133,13 @@ Result<FitReport<Scalar>> fit_plane(const ConditionedScatter<Scalar>& cs,
 
 /// Searches the plane with the GA for any fitness built from the solver
 /// (`make_fitness(const PlaneSolver<Scalar>&)`), then fits on the best plane.
-template <class Scalar, class MakeFitness>
+/// `polish(const PlaneSolver<Scalar>&, const Eigen::Vector3d& genes)` maps
+/// the GA's best genes to the plane actually fitted (e.g. a local optimiser
+/// of the same fitness, scale_free_fitness.hpp); rep.ga keeps what the GA found.
+template <class Scalar, class MakeFitness, class Polish>
 Result<FitReport<Scalar>> fit_ga_with(const ConditionedScatter<Scalar>& cs,
                                       const GaSettings& set, MakeFitness&& make_fitness,
-                                      const FitOptions& opt = {}) {
+                                      const FitOptions& opt, Polish&& polish) {
   if (const Error e = detail::check_field(opt.field)) return e;
   if (const Error e = set.validate()) return e;
   const auto solver = PlaneSolver<Scalar>::create(cs);
@@ -143,7 +147,8 @@ Result<FitReport<Scalar>> fit_ga_with(const ConditionedScatter<Scalar>& cs,
   const auto fitness = make_fitness(solver.value());
   auto ga = run_ga(fitness, set);
   if (!ga) return ga.error();
-  const Plane<Scalar> best(ga->genes.template cast<Scalar>());
+  const Eigen::Vector3d genes = polish(solver.value(), ga->genes);
+  const Plane<Scalar> best(genes.template cast<Scalar>());
   auto sol = opt.path == PlanePath::reference ? solve_plane_reference(cs, best)
                                               : solver->solve(best);
   if (!sol) return sol.error();
@@ -151,6 +156,14 @@ Result<FitReport<Scalar>> fit_ga_with(const ConditionedScatter<Scalar>& cs,
   if (!rep) return rep;
   rep->ga = std::move(ga.value());
   return rep;
+}
+
+template <class Scalar, class MakeFitness>
+Result<FitReport<Scalar>> fit_ga_with(const ConditionedScatter<Scalar>& cs,
+                                      const GaSettings& set, MakeFitness&& make_fitness,
+                                      const FitOptions& opt = {}) {
+  return fit_ga_with(cs, set, std::forward<MakeFitness>(make_fitness), opt,
+                     [](const PlaneSolver<Scalar>&, const Eigen::Vector3d& g) { return g; });
 }
 
 /// The paper's method: GA with simulated annealing over the plane, fitness

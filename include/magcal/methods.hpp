@@ -66,6 +66,8 @@ struct MethodOptions {
   FitOptions fit;                          ///< field and the Eq. 21 solver path
   GaSettings ga = GaSettings::paper();     ///< for ga and ga-scale-free
   PlaneQuality quality = PlaneQuality::sampson;  ///< for ga-scale-free
+  /// For ga-scale-free: polish the GA's best plane (polish_plane).
+  bool polish = true;
   AlsSettings als;                         ///< for als and auto
   RefineSettings refinement;               ///< for `refine` and auto
   /// Refine the method's result geometrically (refine.hpp). auto always does.
@@ -96,7 +98,7 @@ Result<FitReport<Scalar>> fit_method(const Eigen::MatrixBase<Derived>& X, Method
     case Method::als: r = fit_als<Scalar>(X, opt.fit, opt.als); break;
     case Method::ga: r = fit_ga<Scalar>(X, opt.ga, opt.fit); break;
     case Method::ga_scale_free:
-      r = fit_ga_scale_free<Scalar>(X, opt.ga, opt.fit, opt.quality);
+      r = fit_ga_scale_free<Scalar>(X, opt.ga, opt.fit, opt.quality, opt.polish);
       break;
     case Method::automatic: {
       AutoSettings set;

@@ -102,25 +102,138 @@ class ScaleFreeFitness {
   PlaneQuality quality_;
 };
 
-/// The paper's GA (Eq. 22-24) with ScaleFreeFitness instead of Eq. 22.
+/// What polish_plane did.
+struct PlanePolish {
+  Eigen::Vector3d genes = Eigen::Vector3d(0, 0, 1);  ///< the polished normal (unit length)
+  double quality = std::numeric_limits<double>::quiet_NaN();  ///< plane_quality there (double)
+  int evaluations = 0;  ///< plane solves spent
+  int iterations = 0;   ///< Newton steps taken
+};
+
+/// Moves a plane normal to the nearby optimum of plane_quality with a few
+/// Newton steps, so that the fitted plane is a property of the data rather
+/// than of the GA's path (docs/methods.md, "Polishing the plane"). The
+/// quality is very flat in the plane (on tumble data log(quality) changes by
+/// ~5e-9 over 0.01 rad): the last GA generations, whose fitness differences
+/// are at the rounding level, end anywhere in a ~1e-4 rad neighbourhood, and
+/// a rescaled copy of the data (the same conditioned problem up to rounding)
+/// ends elsewhere, moving G by ~3e-8 relative. Newton on central
+/// differences finds the optimum to the rounding of a difference quotient
+/// instead (~1e-7 rad there, G to ~5e-11).
+///
+/// Works in double whatever Scalar is (a float scatter is cast), on
+/// log(quality) over the normal's tangent plane: 3 x 3 stencils (9 solves a
+/// step) whose step h starts at 1/8 rad and then is set, as a power of two
+/// in [2^-19, 1/8], to where the quadratic term is ~1e-4 (far above the
+/// ~1e-12 rounding, inside the quadratic region); steps capped at 0.05 rad;
+/// a step that raises log(quality) by more than 1e-10 or a stencil that is
+/// not convex shrinks h by 4 instead; at most 12 stencils, and done after a
+/// step below 1e-4 h. Returns `genes` (normalised) unchanged when the
+/// quality there is not finite or the solver cannot be built.
+template <class Scalar>
+PlanePolish polish_plane(const PlaneSolver<Scalar>& solver, const Eigen::Vector3d& genes,
+                         PlaneQuality quality = PlaneQuality::sampson) {
+  PlanePolish out;
+  out.genes = genes.normalized();
+  ConditionedScatter<double> csd;
+  csd.S = solver.scatter().template cast<double>();
+  csd.n = solver.count();
+  const auto sd = PlaneSolver<double>::create(csd);
+  if (!sd) return out;
+  const ScaleFreeFitness<double> fitness(sd.value(), quality);
+  auto f = [&](const Eigen::Vector3d& n) {
+    ++out.evaluations;
+    const double s = fitness(n);  // 1 / quality, or the penalty
+    return s > 0 ? -std::log(s) : std::numeric_limits<double>::quiet_NaN();
+  };
+  // kSlack: a step may raise log(quality) by this much (100 times its
+  // rounding): such steps are noise, and refusing them would make the end
+  // point depend on the start again.
+  constexpr double max_step = 0.05, target = 1e-4, kSlack = 1e-10, kMinStep = 1e-6;
+  double h = 1.0 / 8;
+  constexpr int max_iter = 12;
+  Eigen::Vector3d n = out.genes;
+  double f0 = f(n);
+  if (!std::isfinite(f0)) return out;
+  for (int it = 0; it < max_iter; ++it) {
+    // Orthonormal tangent basis (t1, t2) at n.
+    int e = 0;
+    for (int d = 1; d < 3; ++d)
+      if (std::abs(n[d]) < std::abs(n[e])) e = d;
+    const Eigen::Vector3d t1 = Eigen::Vector3d::Unit(e).cross(n).normalized();
+    const Eigen::Vector3d t2 = n.cross(t1);
+    auto at = [&](double u, double v) { return f(Eigen::Vector3d(n + u * t1 + v * t2)); };
+    const double fpu = at(h, 0), fmu = at(-h, 0), fpv = at(0, h), fmv = at(0, -h);
+    const double fpp = at(h, h), fpm = at(h, -h), fmp = at(-h, h), fmm = at(-h, -h);
+    const Eigen::Vector2d g((fpu - fmu) / (2 * h), (fpv - fmv) / (2 * h));
+    Eigen::Matrix2d H = Eigen::Matrix2d::Zero();
+    H(0, 0) = (fpu - 2 * f0 + fmu) / (h * h);
+    H(1, 1) = (fpv - 2 * f0 + fmv) / (h * h);
+    H(0, 1) = H(1, 0) = (fpp - fpm - fmp + fmm) / (4 * h * h);
+    const double det = H.determinant();
+    if (!g.allFinite() || !H.allFinite() || !(H(0, 0) > 0) || !(det > 0)) {
+      // Not convex at this scale (or the stencil left the real ellipsoids):
+      // look closer.
+      if ((h /= 4) < kMinStep) break;
+      continue;
+    }
+    // The next stencil step: where the quadratic term of log(quality) is
+    // ~1e-4, far above its rounding (~1e-11) yet inside the quadratic
+    // region; a power of two so that it does not jitter with rounding.
+    {
+      const double tr = H(0, 0) + H(1, 1);
+      const double lmax = 0.5 * (tr + std::sqrt(std::max(0.0, tr * tr - 4 * det)));
+      int ex = 0;
+      std::frexp(std::sqrt(target / lmax), &ex);
+      h = std::ldexp(1.0, std::min(-3, std::max(-19, ex - 1)));
+    }
+    Eigen::Vector2d step = Eigen::Vector2d::Zero();
+    step[0] = -(H(1, 1) * g[0] - H(0, 1) * g[1]) / det;
+    step[1] = -(H(0, 0) * g[1] - H(0, 1) * g[0]) / det;
+    const double len = step.norm();
+    if (len > max_step) step *= max_step / len;
+    const Eigen::Vector3d cand = (n + step[0] * t1 + step[1] * t2).normalized();
+    const double fc = f(cand);
+    if (!std::isfinite(fc) || fc > f0 + kSlack) {  // uphill: the model was too coarse
+      if ((h /= 4) < kMinStep) break;
+      continue;
+    }
+    n = cand;
+    f0 = fc;
+    ++out.iterations;
+    if (step.norm() < 1e-4 * h) break;  // the next step would be at the noise floor
+  }
+  out.genes = n;
+  out.quality = std::exp(f0);
+  return out;
+}
+
+/// The paper's GA (Eq. 22-24) with ScaleFreeFitness instead of Eq. 22, its
+/// best plane polished by polish_plane (`polish = false`: the GA's plane as
+/// is). FitReport::ga keeps what the GA found; FitReport::plane is the
+/// polished plane.
 template <class Scalar>
 Result<FitReport<Scalar>> fit_ga_scale_free(const ConditionedScatter<Scalar>& cs,
                                             const GaSettings& set = GaSettings::paper(),
                                             const FitOptions& opt = {},
-                                            PlaneQuality quality = PlaneQuality::sampson) {
+                                            PlaneQuality quality = PlaneQuality::sampson,
+                                            bool polish = true) {
   return fit_ga_with(
       cs, set, [quality](const PlaneSolver<Scalar>& s) { return ScaleFreeFitness<Scalar>(s, quality); },
-      opt);
+      opt, [quality, polish](const PlaneSolver<Scalar>& s, const Eigen::Vector3d& g) {
+        return polish ? polish_plane(s, g, quality).genes : g;
+      });
 }
 
 template <class Scalar, class Derived>
 Result<FitReport<Scalar>> fit_ga_scale_free(const Eigen::MatrixBase<Derived>& X,
                                             const GaSettings& set = GaSettings::paper(),
                                             const FitOptions& opt = {},
-                                            PlaneQuality quality = PlaneQuality::sampson) {
+                                            PlaneQuality quality = PlaneQuality::sampson,
+                                            bool polish = true) {
   const auto cs = condition_samples<Scalar>(X);
   if (!cs) return cs.error();
-  auto rep = fit_ga_scale_free(cs.value(), set, opt, quality);
+  auto rep = fit_ga_scale_free(cs.value(), set, opt, quality, polish);
   if (rep) {
     rep->norm = norm_stats(rep->calibration, X);
     rep->norm_exact = true;
