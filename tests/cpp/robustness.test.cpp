@@ -90,20 +90,50 @@ TEST_CASE("nT and uT and gauss and raw counts give the same calibration to 1e-9"
   const auto gs = magcal_test::small_ga(5, 40, 25);
   const auto pa = magcal::fit_plane<double>(c.X, kPlanes[1]);
   const auto ga = magcal::fit_ga<double>(c.X, gs);
+  const auto sa = magcal::fit_ga_scale_free<double>(c.X, gs);
   REQUIRE(pa.ok());
   REQUIRE(ga.ok());
+  REQUIRE(sa.ok());
   for (const auto& [name, k] : units) {
     INFO(name);
     const Eigen::MatrixXd Y = c.X * k;
     const auto pb = magcal::fit_plane<double>(Y, kPlanes[1]);
     const auto gb = magcal::fit_ga<double>(Y, gs);
+    const auto sb = magcal::fit_ga_scale_free<double>(Y, gs);
     REQUIRE(pb.ok());
     REQUIRE(gb.ok());
+    REQUIRE(sb.ok());
     CHECK(rel(pb->calibration.b, Eigen::Vector3d(k * pa->calibration.b)) < 1e-9);
     CHECK(rel(pb->calibration.G, Eigen::Matrix3d(pa->calibration.G / k)) < 1e-9);
     CHECK(rel(gb->calibration.b, Eigen::Vector3d(k * ga->calibration.b)) < 1e-9);
     CHECK(rel(gb->calibration.G, Eigen::Matrix3d(ga->calibration.G / k)) < 1e-9);
     CHECK(std::abs(gb->norm.spread() - ga->norm.spread()) < 1e-9);
+    // The scale-free GA's plane is polished to the optimum (polish_plane).
+    CHECK(rel(sb->calibration.b, Eigen::Vector3d(k * sa->calibration.b)) < 1e-9);
+    CHECK(rel(sb->calibration.G, Eigen::Matrix3d(sa->calibration.G / k)) < 1e-9);
+  }
+}
+
+TEST_CASE("the polished scale-free plane does not depend on the GA path", "[robustness][ga]") {
+  const auto c = full_case(0.005, 1500, 36, 48.0);
+  const auto cs = magcal::condition_samples<double>(c.X);
+  REQUIRE(cs.ok());
+  const auto solver = magcal::PlaneSolver<double>::create(cs.value());
+  REQUIRE(solver.ok());
+  const magcal::ScaleFreeFitness<double> fitness(solver.value());
+  Eigen::Matrix3d first_G = Eigen::Matrix3d::Zero();
+  for (const std::uint64_t seed : {1, 2, 3}) {
+    INFO("seed " << seed);
+    // Other seeds and sizes end on other planes of the flat optimum.
+    const auto ga = magcal::run_ga(fitness, magcal_test::small_ga(seed, 30 + 10 * int(seed), 25));
+    REQUIRE(ga.ok());
+    const auto p = magcal::polish_plane(solver.value(), ga->genes);
+    // No worse than the GA's plane (up to the rounding of the quality).
+    CHECK(p.quality <= (1 + 1e-9) / ga->fitness);
+    const auto f = magcal::fit_plane(cs.value(), Plane<double>(p.genes));
+    REQUIRE(f.ok());
+    if (seed == 1) first_G = f->calibration.G;
+    CHECK(rel(f->calibration.G, first_G) < 1e-9);
   }
 }
 

@@ -15,10 +15,9 @@ import synth
 #: Options that keep the GA methods quick; the others take none.
 FAST = {"ga": {"preset": "fast"}, "ga-scale-free": {"preset": "fast"}}
 METHODS = sorted(magcal.methods())
-#: Reproducibility under rescaling/duplication in double. ga-scale-free misses
-#: the 1e-9 target of the other methods: up to 1.4e-8 in G measured (gauss),
-#: 1.2e-9 in b (counts). Not investigated yet; docs/robustness.md says so.
-EXACT = {"ga-scale-free": 1e-7}
+#: Reproducibility under rescaling/duplication in double: 1e-9 for every
+#: method (ga-scale-free polishes its GA plane to make it so, docs/robustness.md).
+EXACT: dict = {}
 
 
 def fit(X, method, **kw):
