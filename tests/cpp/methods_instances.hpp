@@ -19,7 +19,7 @@
       const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitOptions&, const AlsSettings&);       \
   EXT template Result<FitReport<S>> fit_ga_scale_free<S, Eigen::MatrixXd>(                     \
       const Eigen::MatrixBase<Eigen::MatrixXd>&, const GaSettings&, const FitOptions&,         \
-      PlaneQuality);                                                                           \
+      PlaneQuality, bool);                                                                     \
   EXT template Result<RefineResult<S>> refine<S, Eigen::MatrixXd>(                             \
       const Eigen::MatrixBase<Eigen::MatrixXd>&, const Calibration<S>&, const RefineSettings&); \
   EXT template Result<FitReport<S>> fit_refined<S, Eigen::MatrixXd>(                           \
