@@ -110,8 +110,13 @@ void evaluate_range(const Fitness& fitness, const Eigen::Vector3d* genes, double
 }
 
 inline double clamp_gene(double x) {
-  // Reflect into [-1, 1] (keeps the distribution smooth at the bounds).
-  for (int i = 0; i < 4 && (x > 1 || x < -1); ++i) x = x > 1 ? 2 - x : -2 - x;
+  // Reflect once at the bounds of [-1, 1] (keeps the distribution smooth
+  // there; exact for |x| <= 3, which covers every child of the default
+  // settings), then clamp. Branch-free selects.
+  // min(x, 2 - x) is 2 - x exactly when x > 1, max(x, -2 - x) is -2 - x
+  // exactly when x < -1: branch-free.
+  x = std::min(x, 2 - x);
+  x = std::max(x, -2 - x);
   return std::min(1.0, std::max(-1.0, x));
 }
 
@@ -140,6 +145,7 @@ Result<GaResult> run_ga(const Fitness& fitness, const GaSettings& set, const Bac
   std::vector<Eigen::Vector3d> pop(static_cast<std::size_t>(P)), child(static_cast<std::size_t>(P));
   std::vector<double> fit(static_cast<std::size_t>(P)), cfit(static_cast<std::size_t>(P));
   std::vector<int> parent(static_cast<std::size_t>(P));
+  std::vector<double> uacc(static_cast<std::size_t>(P));
   GaResult res;
   res.history.reserve(static_cast<std::size_t>(G));
 
@@ -178,66 +184,107 @@ Result<GaResult> run_ga(const Fitness& fitness, const GaSettings& set, const Bac
       G > 1 ? std::pow(set.mutation_sigma_final / set.mutation_sigma, 1.0 / (G - 1)) : 1.0;
 
   const detail::FastMod modP(static_cast<std::uint32_t>(P));
-  auto tournament = [&](detail::Rng& rng) {
-    int w = rng.below(modP);
-    for (int t = 1; t < set.tournament; ++t) {
-      const int c = rng.below(modP);
-      if (fit[static_cast<std::size_t>(c)] > fit[static_cast<std::size_t>(w)]) w = c;
-    }
-    return w;
+  // Per-child randomness (docs/ga.md, "Determinism"): child i of generation
+  // g reads its own segment of one SplitMix64 sequence, `tournament` + 6
+  // draws long: t draws of two 32-bit candidate indices each, one
+  // of four 16-bit decisions (crossover, mutation of each gene), one of
+  // three 21-bit BLX uniforms, three mutation normals and one Metropolis
+  // uniform. Every draw is made whether it is used or not, so the child's
+  // operators are branch-free selects.
+  const std::uint64_t stride = static_cast<std::uint64_t>(set.tournament + 6);
+  // Probabilities as thresholds on 16-bit uniforms (p rounded to 2^-16).
+  auto threshold16 = [](double p) {
+    return static_cast<std::uint32_t>(std::llround(p * 65536.0));
   };
+  const std::uint32_t cross_thr = threshold16(set.crossover);
+  const std::uint64_t seed_key = detail::mix64(set.seed ^ 0x6A09E667F3BCC909ull);
 
   for (int gen = 0; gen < G; ++gen) {
     const double frac = G > 1 ? static_cast<double>(gen) / (G - 1) : 0.0;
     const double T = set.temperature * std::pow(cool, gen);
     const double pm = set.mutation * (1.0 - (1.0 - set.final_mutation_ratio) * frac);
     const double sigma = set.mutation_sigma * std::pow(sig_decay, gen);
-    const std::uint64_t gid = static_cast<std::uint64_t>(gen) + 1;
+    const std::uint32_t mut_thr = threshold16(pm);
+    const double dscale = inv_scale / T;
+    const std::uint64_t base =
+        detail::mix64(seed_key ^ (static_cast<std::uint64_t>(gen + 1) * 0xD1B54A32D192ED03ull));
 
     // Selection, crossover, mutation, evaluation: one stream per slot.
     backend.for_range(P, [&](int begin, int end) {
+      // Locals, so that the stores below cannot alias them (no reloads).
+      const std::uint32_t cthr = cross_thr, mthr = mut_thr;
+      const double sig = sigma;
+      const int tour = set.tournament;
       for (int i = begin; i < end; ++i) {
-        detail::Rng rng(set.seed, gid, static_cast<std::uint64_t>(i));
-        const int p1 = tournament(rng);
-        const int p2 = tournament(rng);
-        Eigen::Vector3d x = pop[static_cast<std::size_t>(p1)];
-        Eigen::Vector3d y = x;
-        if (rng.uniform() < set.crossover) {
-          // Blend crossover (BLX-0.5) with the mate's sign aligned: (a, b, g)
-          // and -(a, b, g) are the same plane.
-          Eigen::Vector3d m = pop[static_cast<std::size_t>(p2)];
-          if (m.dot(x) < 0) m = -m;
-          for (int d = 0; d < 3; ++d) {
-            const double lo = std::min(x[d], m[d]), hi = std::max(x[d], m[d]);
-            const double ext = 0.5 * (hi - lo);
-            y[d] = rng.uniform(lo - ext, hi + ext);
+        detail::Rng rng = detail::Rng::segment(base, stride, static_cast<std::uint64_t>(i));
+        // Tournaments: candidates 0 .. t-1 for the first parent, t .. 2t-1
+        // for the second, two per draw (low half first). Ties keep the
+        // earlier candidate.
+        int w[2];
+        {
+          std::uint64_t r = 0;
+          int t = 0;
+          for (int k = 0; k < 2; ++k) {
+            int wk = 0;
+            double fk = 0;
+            for (int j = 0; j < tour; ++j, ++t) {
+              if ((t & 1) == 0) r = rng.next();
+              const int c = static_cast<int>(modP.mod(static_cast<std::uint32_t>(r)));
+              r >>= 32;
+              const double fc = fit[static_cast<std::size_t>(c)];
+              const bool take = (j == 0) | (fc > fk);
+              wk = take ? c : wk;
+              fk = take ? fc : fk;
+            }
+            w[k] = wk;
           }
         }
-        for (int d = 0; d < 3; ++d)
-          if (rng.uniform() < pm) y[d] += sigma * rng.normal();
-        for (int d = 0; d < 3; ++d) y[d] = detail::clamp_gene(y[d]);
+        const int p1 = w[0], p2 = w[1];
+        const std::uint64_t dec = rng.next();
+        const std::uint64_t ub = rng.next();
+        const Eigen::Vector3d x = pop[static_cast<std::size_t>(p1)];
+        const Eigen::Vector3d m0 = pop[static_cast<std::size_t>(p2)];
+        // Blend crossover (BLX-0.5) with the mate's sign aligned: (a, b, g)
+        // and -(a, b, g) are the same plane. The selects are products with
+        // exact 0/1 factors (branch-free; the decisions are random).
+        const double sgn = std::copysign(1.0, m0.dot(x));
+        const double cross = static_cast<double>(static_cast<std::uint32_t>(dec & 0xFFFF) < cthr);
+        Eigen::Vector3d y;
+        for (int d = 0; d < 3; ++d) {
+          const double md = sgn * m0[d];
+          const double lo = std::min(x[d], md), hi = std::max(x[d], md);
+          const double u = static_cast<double>((ub >> (21 * d)) & 0x1FFFFF) * 0x1.0p-21;
+          const double blx = (lo - 0.5 * (hi - lo)) + 2.0 * (hi - lo) * u;
+          // Mutation: a near-normal step with probability pm per gene.
+          const double mut =
+              static_cast<double>(static_cast<std::uint32_t>((dec >> (16 * (d + 1))) & 0xFFFF) < mthr);
+          const double step = sig * detail::Rng::normal_from(rng.next());
+          y[d] = detail::clamp_gene((cross * blx + (1.0 - cross) * x[d]) + mut * step);
+        }
         if (y.squaredNorm() < 1e-12) y = x;
         child[static_cast<std::size_t>(i)] = y;
         parent[static_cast<std::size_t>(i)] = p1;
+        uacc[static_cast<std::size_t>(i)] = rng.uniform();
       }
       detail::evaluate_range(fitness, child.data(), cfit.data(), begin, end);
       // Simulated-annealing screening (Eq. 24): the child replaces its
-      // parent if it is fitter, else with probability exp((S(y) - S(x)) / T).
-      // Reads only the old population; writes only slots [begin, end).
+      // parent if it is fitter, else if u < exp((S(y) - S(x)) / T). exp is
+      // evaluated only when the bounds 1 + d <= exp(d) <= 1 / (1 - d)
+      // (d <= 0) do not decide. Reads only the old population; writes only
+      // slots [begin, end).
       for (int i = begin; i < end; ++i) {
         const std::size_t si = static_cast<std::size_t>(i);
         const std::size_t sp = static_cast<std::size_t>(parent[si]);
         const double sy = cfit[si], sx = fit[sp];
-        bool accept = sy >= sx;
-        if (!accept) {
-          detail::Rng rng(set.seed, gid ^ (0x5A5A5A5Aull << 32), static_cast<std::uint64_t>(i));
-          const double d = (sy - sx) * inv_scale / T;
-          accept = std::isfinite(d) && rng.uniform() < std::exp(d);
-        }
-        if (!accept) {
-          child[si] = pop[sp];
-          cfit[si] = sx;
-        }
+        // A fitter child gives d >= 0, so u < 1 + d accepts it too; the
+        // comparison sy >= sx only adds equal infinities. Branch-free but
+        // for the rare case that needs exp.
+        const double d = (sy - sx) * dscale, u = uacc[si];
+        bool accept = (sy >= sx) | (u < 1.0 + d);
+        if (!accept & !(u * (1.0 - d) >= 1.0)) accept = u < std::exp(d);
+        const Eigen::Vector3d& src = accept ? child[si] : pop[sp];
+        child[si] = src;
+        cfit[si] = accept ? sy : sx;
       }
     });
     res.evaluations += P;

@@ -134,14 +134,19 @@ struct PlaneKernel {
     // When a2 >= 0 and a1 > 0 (always, unless lambda is as large as the
     // other roots) the cubic is convex and increasing on [0, inf) with
     // f(0) = a0 <= 0, so Newton's first step from 0, -a0 / a1, lands at or
-    // above lambda, a relative error of order lambda / |other roots|.
+    // above lambda, a relative error of order lambda / |other roots|; the
+    // root of the quadratic part is closer still (below).
     // Otherwise start at the Laguerre-Samuelson upper bound on all roots
     // (computed only when some lane needs it: it costs a square root).
     // Either way Newton's steps then decrease monotonically to lambda.
     const Scalar eps = Constants<Scalar>::eps();
     const V zero = P::bc(Scalar(0));
     const M good = P::land(P::land(a2 >= zero, a1 > zero), a0 <= zero);
-    V x = -a0 / a1;
+    // The start in that case: the positive root of the quadratic part,
+    // a0 + a1 x + a2 x^2 = -x^3 <= 0 at lambda, so it lies at or above
+    // lambda, with a relative error of order (lambda / |other roots|)^2:
+    // typically one Newton step then reaches the rounding floor.
+    V x = Scalar(-2) * a0 / (a1 + P::sqrt(a1 * a1 - Scalar(4) * a2 * a0));
     const M need = P::land(ok, P::lnot(good));
     if (P::any(need)) {
       const V disc = P::max(a2 * a2 - Scalar(3) * a1, zero);
@@ -153,11 +158,17 @@ struct PlaneKernel {
     for (int it = 0; it < 100 && !P::all(done); ++it) {
       const V f = ((x + a2) * x + a1) * x + a0;
       const V df = (Scalar(3) * x + Scalar(2) * a2) * x + a1;
+      const V d2f = Scalar(6) * x + Scalar(2) * a2;
       const V step = f / df;
       const M stop = P::lor(P::lnot(df > zero), P::lnot(step > zero));
       const M upd = P::land(P::lnot(done), P::lnot(stop));
       x = P::select(upd, x - step, x);
-      done = P::lor(P::lor(done, stop), P::land(upd, step <= (Scalar(4) * eps) * P::abs(x)));
+      // Converged when the step was below 4 eps |x|, or when the error it
+      // leaves, |f''| step^2 / (2 f') by Newton's quadratic convergence (f''
+      // at the old x bounds it on [lambda, x]), is: then no confirming step.
+      const V tol = (Scalar(4) * eps) * P::abs(x);
+      const M conv = P::lor(step <= tol, P::abs(d2f) * step * step <= Scalar(2) * tol * df);
+      done = P::lor(P::lor(done, stop), P::land(upd, conv));
     }
     return P::select(ok, x, P::bc(std::numeric_limits<Scalar>::quiet_NaN()));
   }

@@ -43,6 +43,16 @@ class Rng {
   Rng(std::uint64_t seed, std::uint64_t a, std::uint64_t b)
       : state_(mix64(mix64(mix64(seed) ^ a) ^ (b * 0xD1B54A32D192ED03ull))) {}
 
+  /// Draws `stride * i + 1` ... `stride * (i + 1)` of the SplitMix64
+  /// sequence that starts at state `base`: streams of different i are
+  /// disjoint segments of one sequence, and opening one costs a multiply
+  /// (no mixing), which is what one stream per GA child needs.
+  static Rng segment(std::uint64_t base, std::uint64_t stride, std::uint64_t i) {
+    Rng r(0, 0, 0);
+    r.state_ = base + i * stride * 0x9E3779B97F4A7C15ull;
+    return r;
+  }
+
   std::uint64_t next() {
     state_ += 0x9E3779B97F4A7C15ull;
     std::uint64_t z = state_;
@@ -61,8 +71,9 @@ class Rng {
   /// Approximately standard normal: the sum of four 16-bit uniforms from
   /// one draw (Irwin-Hall), centred and scaled to unit variance. Bounded
   /// by +-3.46; cheap (no log or cos), which is what a mutation step needs.
-  double normal() {
-    const std::uint64_t r = next();
+  double normal() { return normal_from(next()); }
+  /// normal() from a given 64-bit draw.
+  static double normal_from(std::uint64_t r) {
     const double s = static_cast<double>((r & 0xFFFF) + ((r >> 16) & 0xFFFF) +
                                          ((r >> 32) & 0xFFFF) + (r >> 48));
     // Each term is uniform on {0..65535}: mean 32767.5, variance (65536^2 - 1) / 12.
