@@ -134,19 +134,16 @@ struct PlaneKernel {
     // When a2 >= 0 and a1 > 0 (always, unless lambda is as large as the
     // other roots) the cubic is convex and increasing on [0, inf) with
     // f(0) = a0 <= 0, so Newton's first step from 0, -a0 / a1, lands at or
-    // above lambda, a relative error of order lambda / |other roots|; the
-    // root of the quadratic part is closer still (below).
+    // above lambda, a relative error of order lambda / |other roots|. (The
+    // root of the quadratic part, closer still, costs a square root, which
+    // measured slower in the batched path than the Newton step it saves.)
     // Otherwise start at the Laguerre-Samuelson upper bound on all roots
     // (computed only when some lane needs it: it costs a square root).
     // Either way Newton's steps then decrease monotonically to lambda.
     const Scalar eps = Constants<Scalar>::eps();
     const V zero = P::bc(Scalar(0));
     const M good = P::land(P::land(a2 >= zero, a1 > zero), a0 <= zero);
-    // The start in that case: the positive root of the quadratic part,
-    // a0 + a1 x + a2 x^2 = -x^3 <= 0 at lambda, so it lies at or above
-    // lambda, with a relative error of order (lambda / |other roots|)^2:
-    // typically one Newton step then reaches the rounding floor.
-    V x = Scalar(-2) * a0 / (a1 + P::sqrt(a1 * a1 - Scalar(4) * a2 * a0));
+    V x = -a0 / a1;
     const M need = P::land(ok, P::lnot(good));
     if (P::any(need)) {
       const V disc = P::max(a2 * a2 - Scalar(3) * a1, zero);
