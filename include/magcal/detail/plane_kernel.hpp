@@ -141,7 +141,9 @@ struct PlaneKernel {
     // When a2 >= 0 and a1 > 0 (always, unless lambda is as large as the
     // other roots) the cubic is convex and increasing on [0, inf) with
     // f(0) = a0 <= 0, so Newton's first step from 0, -a0 / a1, lands at or
-    // above lambda, a relative error of order lambda / |other roots|.
+    // above lambda, a relative error of order lambda / |other roots|. (The
+    // root of the quadratic part, closer still, costs a square root, which
+    // measured slower in the batched path than the Newton step it saves.)
     // Otherwise start at the Laguerre-Samuelson upper bound on all roots
     // (computed only when some lane needs it: it costs a square root).
     // Either way Newton's steps then decrease monotonically to lambda.
@@ -160,11 +162,17 @@ struct PlaneKernel {
     for (int it = 0; it < 100 && !P::all(done); ++it) {
       const V f = ((x + a2) * x + a1) * x + a0;
       const V df = (Scalar(3) * x + Scalar(2) * a2) * x + a1;
+      const V d2f = Scalar(6) * x + Scalar(2) * a2;
       const V step = f / df;
       const M stop = P::lor(P::lnot(df > zero), P::lnot(step > zero));
       const M upd = P::land(P::lnot(done), P::lnot(stop));
       x = P::select(upd, x - step, x);
-      done = P::lor(P::lor(done, stop), P::land(upd, step <= (Scalar(4) * eps) * P::abs(x)));
+      // Converged when the step was below 4 eps |x|, or when the error it
+      // leaves, |f''| step^2 / (2 f') by Newton's quadratic convergence (f''
+      // at the old x bounds it on [lambda, x]), is: then no confirming step.
+      const V tol = (Scalar(4) * eps) * P::abs(x);
+      const M conv = P::lor(step <= tol, P::abs(d2f) * step * step <= Scalar(2) * tol * df);
+      done = P::lor(P::lor(done, stop), P::land(upd, conv));
     }
     return P::select(ok, x, P::bc(std::numeric_limits<Scalar>::quiet_NaN()));
   }
