@@ -12,7 +12,7 @@ int main() {
   }
   magcal::FitOptions opt;
   opt.field = 48.5;  // scale calibrated output to 48.5 uT
-  auto fit = magcal::fit_ga<double>(X, magcal::GaSettings::paper(), opt);
+  auto fit = magcal::fit_auto<double>(X, opt);  // or fit_ga(X, GaSettings::paper(), opt)
   if (!fit) { std::printf("%s\n", fit.message().c_str()); return 1; }
   const magcal::Calibration<double>& cal = fit->calibration;
   Eigen::Vector3d m = cal.apply(X.row(0).transpose());  // G (x - b)
