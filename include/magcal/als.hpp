@@ -202,6 +202,17 @@ Result<FitReport<Scalar>> fit_als(const ConditionedScatter<Scalar>& cs, const Fi
   return detail::finish_method_fit(cs, sol->k, opt.field);
 }
 
+/// fit_als from a solve_als result already computed on the same `cs` (e.g.
+/// the one check_not_planar used): the same report without a second solve.
+template <class Scalar>
+Result<FitReport<Scalar>> fit_als(const ConditionedScatter<Scalar>& cs,
+                                  const Result<AlsSolution<Scalar>>& sol,
+                                  const FitOptions& opt = {}) {
+  if (const Error e = detail::check_field(opt.field)) return e;
+  if (!sol) return sol.error();
+  return detail::finish_method_fit(cs, sol->k, opt.field);
+}
+
 template <class Scalar, class Derived>
 Result<FitReport<Scalar>> fit_als(const Eigen::MatrixBase<Derived>& X, const FitOptions& opt = {},
                                   const AlsSettings& set = {}) {

@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "magcal/als.hpp"
 #include "magcal/baselines.hpp"
@@ -33,7 +34,34 @@ struct AutoSettings {
   /// the smallest are taken as equally good fits, and the most isotropic of
   /// them is kept (16.9: the 95 % quantile of chi^2 with 9 degrees of freedom).
   double equivalent_cost = 16.9;
+  /// Samples thinner than this many noise sigmas off their plane (cloud_shape's
+  /// thickness over the noise estimate) trace a single ellipse: the report is
+  /// then the Li-Griffiths fit, not the refinement (AutoModel::single_ellipse;
+  /// docs/methods.md, "Single-plane samples"). Measured ratios: 1.06-1.48 on
+  /// level turntables, >= 1.56 for a vehicle tilting +-5 deg at 2 % noise.
+  /// 0 turns the switch off. Only reachable with refuse_planar off, or when
+  /// ALS gives no noise estimate (the refinement's is used then).
+  double single_ellipse_thickness = 1.5;
 };
+
+/// Which calibration run_auto reported (AutoFit::model).
+enum class AutoModel : int {
+  refined = 0,     ///< the geometric refinement from AutoFit::start (the usual case)
+  single_ellipse,  ///< Li-Griffiths: the samples trace one ellipse (single_ellipse_thickness)
+  algebraic,       ///< no refinement succeeded: ALS, else Li-Griffiths, unrefined
+  sphere,          ///< nothing else succeeded: the sphere fit
+};
+
+/// "refined", "li-griffiths (single ellipse)", "algebraic (unrefined)", "sphere".
+inline const char* auto_model_name(AutoModel m) {
+  switch (m) {
+    case AutoModel::refined: return "refined";
+    case AutoModel::single_ellipse: return "li-griffiths (single ellipse)";
+    case AutoModel::algebraic: return "algebraic (unrefined)";
+    case AutoModel::sphere: return "sphere";
+  }
+  return "unknown";
+}
 
 namespace detail {
 
@@ -58,7 +86,12 @@ struct AutoFit {
   Calibration<Scalar> als;          ///< valid when has_als
   bool has_als = false;
   Scalar noise_sigma = 0;           ///< the ALS noise estimate, input units (0 if ALS failed)
+  /// Out-of-plane RMS spread of the samples (cloud_shape), input units.
+  Scalar thickness = 0;
   const char* start = "";           ///< the start the chosen refinement came from
+  /// Which calibration `report` holds, and why (a sentence, never null).
+  AutoModel model = AutoModel::refined;
+  const char* model_reason = "";
   ConditionedScatter<Scalar> scatter;
 };
 
@@ -75,7 +108,15 @@ struct AutoFit {
 ///     data all starts reach the same minimum; on thin data the cost is flat
 ///     along the undetermined directions and this picks the simplest fit);
 ///  3. if no refinement succeeds, fall back to the best algebraic fit, then to
-///     the sphere fit.
+///     the sphere fit;
+///  4. if the samples are thinner off their plane than
+///     `single_ellipse_thickness` times the noise (the ALS estimate, else the
+///     refinement's), they trace one ellipse, which leaves four of the nine
+///     parameters free: the refinement wanders along them (5-100 deg of
+///     heading error on a level turntable), the Li-Griffiths constraint keeps
+///     them at the shape nearest a sphere (0.03-0.2 deg), so the report is the
+///     Li-Griffiths fit. `refined` and `has_refined` still describe the
+///     refinement. `model` and `model_reason` say which fit was reported.
 /// Chosen by measurement (bench/methods_accuracy.cpp, docs/methods.md).
 template <class Scalar, class Derived>
 Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const AutoSettings& set = {}) {
@@ -84,6 +125,7 @@ Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const Auto
   if (!cs) return cs.error();
   AutoFit<Scalar> out;
   out.scatter = cs.value();
+  out.thickness = cloud_shape(cs.value()).thickness;
   const Scalar field = static_cast<Scalar>(set.fit.field);
   const auto als = solve_als(cs.value(), set.als);
   if (als) {
@@ -156,17 +198,42 @@ Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const Auto
     out.has_refined = true;
     out.start = names[pick];
   }
-  if (out.has_refined) {
+  // The noise level the thickness is compared with: the ALS estimate, else
+  // the refinement's (as diagnose() does).
+  const Scalar noise = out.noise_sigma > 0
+                           ? out.noise_sigma
+                           : (out.has_refined ? std::sqrt(out.refined.sigma2) : Scalar(0));
+  const bool single_ellipse =
+      lg && out.has_li_griffiths && noise > 0 &&
+      out.thickness < static_cast<Scalar>(set.single_ellipse_thickness) * noise;
+  if (single_ellipse) {
+    // The same report as fit_li_griffiths on these samples.
+    auto rep = detail::finish_method_fit(cs.value(), lg->k, set.fit.field);
+    if (!rep) return rep.error();  // not reached: has_li_griffiths converted the same k
+    out.report = std::move(rep.value());
+    out.model = AutoModel::single_ellipse;
+    out.model_reason =
+        "the samples trace a single ellipse (their thickness off the plane is below "
+        "single_ellipse_thickness times the noise): the Li-Griffiths fit, which keeps the "
+        "shape nearest a sphere along the directions one ellipse leaves free; the geometric "
+        "refinement wanders along them";
+  } else if (out.has_refined) {
     out.report = detail::method_report(out.refined.calibration, out.refined.n);
+    out.model = AutoModel::refined;
+    out.model_reason = "the geometric refinement (Sampson distance) of the start named in start";
   } else if (out.has_als || out.has_li_griffiths) {
     out.report = detail::method_report(out.has_als ? out.als : out.li_griffiths, cs->n);
     out.start = out.has_als ? "als (unrefined)" : "li-griffiths (unrefined)";
+    out.model = AutoModel::algebraic;
+    out.model_reason = "no refinement succeeded: the algebraic fit named in start, unrefined";
   } else {
     FitOptions fo = set.fit;
     const auto sp = fit_sphere(cs.value(), fo);
     if (!sp) return sp.error();
     out.report = sp.value();
     out.start = "sphere";
+    out.model = AutoModel::sphere;
+    out.model_reason = "neither ALS nor Li-Griffiths gave an ellipsoid: the sphere fit";
   }
   detail::exact_norm_stats(out.report, X);
   return out;

@@ -122,13 +122,13 @@ int dominant_axis(const Vector3<Scalar>& v) {
 template <class Scalar, class Derived>
 Diagnostics<Scalar> diagnose(const Eigen::MatrixBase<Derived>& X, const FitOptions& opt = {},
                              const DiagnosticsSettings& set = {}) {
-  Diagnostics<Scalar> d;
-  d.n_samples = static_cast<std::int64_t>(X.rows());
   AutoSettings as;
   as.fit = opt;
   as.refuse_planar = false;  // judged below, with the numbers in the reason
   const auto af = run_auto<Scalar>(X, as);
   if (!af) {
+    Diagnostics<Scalar> d;
+    d.n_samples = static_cast<std::int64_t>(X.rows());
     const bool planar = af.code() == ErrorCode::degenerate;
     d.verdict = af.code() == ErrorCode::not_ellipsoid ? Verdict::poor_fit : Verdict::degenerate;
     format_error(af.error(), d.reason, sizeof(d.reason));
@@ -139,13 +139,26 @@ Diagnostics<Scalar> diagnose(const Eigen::MatrixBase<Derived>& X, const FitOptio
     }
     return d;
   }
-  const AutoFit<Scalar>& a = af.value();
+  return diagnose(X, af.value(), set);
+}
+
+/// diagnose() on an auto pipeline already run on the same samples X (e.g.
+/// with other AutoSettings), so that a caller who wants both the auto
+/// calibration and its verdict runs the pipeline once. The measurements
+/// describe the refinement (AutoFit::refined) when there is one, also when
+/// the pipeline reported the Li-Griffiths fit of a single ellipse (whose
+/// verdict is degenerate).
+template <class Scalar, class Derived>
+Diagnostics<Scalar> diagnose(const Eigen::MatrixBase<Derived>& X, const AutoFit<Scalar>& a,
+                             const DiagnosticsSettings& set = {}) {
+  Diagnostics<Scalar> d;
+  d.n_samples = static_cast<std::int64_t>(X.rows());
   const ConditionedScatter<Scalar>& cs = a.scatter;
   const CloudShape<Scalar> shape = cloud_shape(cs);
   d.flatness = shape.flatness;
   d.thin_axis = shape.thin_axis;
   d.thickness = shape.thickness;
-  const Calibration<Scalar>& cal = a.report.calibration;
+  const Calibration<Scalar>& cal = a.has_refined ? a.refined.calibration : a.report.calibration;
   const CellCoverage<Scalar> cells = coverage_cells(X, cal);
   d.cell_mask = cells.mask;
   d.cells_hit = cells.hit;

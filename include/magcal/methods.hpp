@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <cstring>
 #include <limits>
+#include <utility>
 
 #include "magcal/als.hpp"
 #include "magcal/auto_fit.hpp"
@@ -78,38 +79,78 @@ struct MethodOptions {
   bool refuse_planar = true;
 };
 
+/// The AutoSettings of fit_method(X, Method::automatic, opt): field, ALS,
+/// refinement and refuse_planar from `opt`, the other members at their
+/// defaults.
+inline AutoSettings auto_settings(const MethodOptions& opt) {
+  AutoSettings set;
+  set.fit = opt.fit;
+  set.refine = opt.refinement;
+  set.als = opt.als;
+  set.refuse_planar = opt.refuse_planar;
+  return set;
+}
+
+namespace detail {
+
+/// Whether solve_als with `set` computes what check_not_planar's own solve
+/// (default AlsSettings) does, so one solve can serve both.
+inline bool default_als(const AlsSettings& set) {
+  return !(set.noise_sigma > 0) && set.max_evaluations == AlsSettings{}.max_evaluations;
+}
+
+}  // namespace detail
+
 /// Fits samples (rows of an N x 3 matrix) with the named method and returns
 /// a FitReport. For the methods without an intersecting plane `plane` keeps
 /// its default, `lambda` is NaN and `k` is normalised as
 /// k . m(x) = ||G (x - b)||^2 / field^2 - 1; the norm statistics are exact.
+/// The samples are conditioned once for the planarity check and the method,
+/// and `als` reuses the check's ALS solve when its AlsSettings are the
+/// defaults; the results are those of the method's own entry point.
 template <class Scalar, class Derived>
 Result<FitReport<Scalar>> fit_method(const Eigen::MatrixBase<Derived>& X, Method m,
                                      const MethodOptions& opt = {}) {
-  if (opt.refuse_planar && m != Method::automatic) {
-    const auto cs = condition_samples<Scalar>(X);
-    if (!cs) return cs.error();
-    if (const Error e = check_not_planar(cs.value())) return e;
+  if (m == Method::automatic) {
+    auto a = run_auto<Scalar>(X, auto_settings(opt));
+    if (!a) return a.error();
+    return std::move(a.value().report);
   }
   Result<FitReport<Scalar>> r = make_error(ErrorCode::invalid_argument, "unknown method");
-  switch (m) {
-    case Method::minmax: r = fit_minmax<Scalar>(X, opt.fit); break;
-    case Method::sphere: r = fit_sphere<Scalar>(X, opt.fit); break;
-    case Method::li_griffiths: r = fit_li_griffiths<Scalar>(X, opt.fit); break;
-    case Method::als: r = fit_als<Scalar>(X, opt.fit, opt.als); break;
-    case Method::ga: r = fit_ga<Scalar>(X, opt.ga, opt.fit); break;
-    case Method::ga_scale_free:
-      r = fit_ga_scale_free<Scalar>(X, opt.ga, opt.fit, opt.quality, opt.polish);
-      break;
-    case Method::automatic: {
-      AutoSettings set;
-      set.fit = opt.fit;
-      set.refine = opt.refinement;
-      set.als = opt.als;
-      set.refuse_planar = opt.refuse_planar;
-      auto a = run_auto<Scalar>(X, set);
-      if (!a) return a.error();
-      return std::move(a.value().report);
+  if (m == Method::minmax) {
+    // minmax reads the samples, not J^T J: condition them for the check only.
+    if (opt.refuse_planar) {
+      const auto cs = condition_samples<Scalar>(X);
+      if (!cs) return cs.error();
+      if (const Error e = check_not_planar(cs.value())) return e;
     }
+    r = fit_minmax<Scalar>(X, opt.fit);
+  } else {
+    const auto cs = condition_samples<Scalar>(X);
+    if (!cs) return cs.error();
+    // check_not_planar(cs) with its ALS solve kept for `als`.
+    Result<AlsSolution<Scalar>> als =
+        make_error(ErrorCode::invalid_argument, "ALS not solved");
+    if (opt.refuse_planar) {
+      als = solve_als(cs.value());
+      if (als)
+        if (const Error e = check_not_planar<Scalar>(cs.value(), als->noise_sigma)) return e;
+    }
+    switch (m) {
+      case Method::sphere: r = fit_sphere(cs.value(), opt.fit); break;
+      case Method::li_griffiths: r = fit_li_griffiths(cs.value(), opt.fit); break;
+      case Method::als:
+        r = opt.refuse_planar && detail::default_als(opt.als)
+                ? fit_als(cs.value(), als, opt.fit)
+                : fit_als(cs.value(), opt.fit, opt.als);
+        break;
+      case Method::ga: r = fit_ga(cs.value(), opt.ga, opt.fit); break;
+      case Method::ga_scale_free:
+        r = fit_ga_scale_free(cs.value(), opt.ga, opt.fit, opt.quality, opt.polish);
+        break;
+      default: break;
+    }
+    if (r) detail::exact_norm_stats(r.value(), X);
   }
   if (!r || !opt.refine) return r;
   // Keep what the method learned (plane, GA history), replace the calibration.

@@ -30,14 +30,17 @@ from ._calibration import Calibration  # noqa: E402
 from ._fit import fit, methods  # noqa: E402
 from ._plane import plane_lambda  # noqa: E402
 from ._heading import heading  # noqa: E402
+from ._reduced import Calibration2D, fit_reduced_2d  # noqa: E402
 
 __all__ = [
     "Calibration",
+    "Calibration2D",
     "CalibrationError",
     "CalibrationWarning",
     "GaSettings",
     "__version__",
     "fit",
+    "fit_reduced_2d",
     "heading",
     "methods",
     "plane_lambda",

@@ -138,16 +138,15 @@ def _plane_diagnostics(report: _core.FitReport) -> Diagnostics:
 def _planar_reason(samples: Any, dtype: str) -> Optional[str]:
     """check_not_planar's sentence if the samples span a single plane, else None.
 
-    The C++ check (coverage.hpp) compares the thickness of the sample cloud
-    with the ALS noise estimate; it runs on J^T J (no second pass over the
-    samples beyond the accumulation). Methods that refuse such samples
-    (fit_method's refuse_planar) never get here.
+    The C++ check (coverage.hpp, bound as ``_core.check_not_planar``)
+    compares the thickness of the sample cloud with the ALS noise estimate;
+    it runs on J^T J (one pass over the samples to accumulate it). Methods
+    that refuse such samples (fit_method's refuse_planar) never get here.
     """
     try:
-        _core.fit_method(samples, "sphere", refuse_planar=True, dtype=dtype)
-    except CalibrationError as e:
-        return str(e) if e.code == "degenerate" else None
-    return None
+        return _core.check_not_planar(samples, dtype=dtype)
+    except CalibrationError:
+        return None  # not conditionable (e.g. too few samples): the fit said so already
 
 
 def _flag_planar(samples: Any, dtype: str, diag: Diagnostics) -> None:
@@ -338,11 +337,9 @@ def _run_ga_scale_free(
     return report, diag
 
 
-#: Below this thickness / noise ratio (cloud_shape's thickness over the ALS
-#: noise estimate) auto treats degenerate samples as one ellipse and returns
-#: the Li-Griffiths fit instead of the refinement. Measured: 1.06-1.48 on
-#: level turntables, >= 1.56 for a vehicle tilting +-5 deg at 2 % noise.
-SINGLE_ELLIPSE_THICKNESS = 1.5
+#: AutoFit::model (auto_fit.hpp) when the C++ pipeline reported the
+#: Li-Griffiths fit of samples that trace a single ellipse.
+SINGLE_ELLIPSE_MODEL = "li-griffiths (single ellipse)"
 
 
 @_method(
@@ -355,26 +352,21 @@ def _run_auto(
 ) -> Tuple[_core.FitReport, Diagnostics]:
     del seed  # deterministic
     report, diag = _run_method("auto", samples, opts, field, dtype)
-    thick, noise = diag.get("thickness"), diag.get("noise_sigma")
-    if (
-        diag.get("verdict") == "degenerate"
-        and thick is not None
-        and noise
-        and thick < SINGLE_ELLIPSE_THICKNESS * noise
-    ):
-        # The out-of-plane spread is the noise alone: the samples trace one
-        # ellipse, which leaves four of the nine parameters free, and the
-        # geometric refinement wanders along them (measured on a level
-        # turntable: 5-100 deg of heading error). The ellipsoid-specific
-        # algebraic fit keeps them at the shape nearest a sphere (measured:
-        # 0.03-0.2 deg). docs/methods.md, "Single-plane samples".
-        report = _core.fit_method(samples, "li-griffiths", field=field, dtype=dtype, refuse_planar=False)
-        diag["model"] = "li-griffiths (single ellipse)"
-    if diag.get("verdict") == "degenerate":
-        # Single-plane samples (refuse_planar=False): the refined fit is
-        # returned, valid near the recorded attitudes only; say so loudly.
+    # Which calibration the C++ run_auto reported: "refined", or for samples
+    # whose thickness off their plane is below AutoSettings::
+    # single_ellipse_thickness (1.5) times the noise -- one ellipse, a level
+    # turntable -- the Li-Griffiths fit (docs/methods.md, "Single-plane
+    # samples").
+    diag["model"] = report.model
+    single_ellipse = report.model == SINGLE_ELLIPSE_MODEL
+    if diag.get("verdict") == "degenerate" or single_ellipse:
+        # Single-plane samples (refuse_planar=False): the calibration is
+        # valid near the recorded attitudes only; say so loudly.
+        # Without diagnose the reason is check_not_planar's sentence.
+        reason = diag.get("reason") or _planar_reason(samples, dtype) or "the samples trace a single ellipse"
+        diag["verdict"] = "degenerate"
         diag["reason"] = (
-            f"{diag.get('reason', 'degenerate samples')}. The calibration returned is determined only near "
+            f"{reason}. The calibration returned is determined only near "
             "the recorded attitudes (e.g. level heading on a turntable, small tilts for a vehicle): do not "
             "trust it at other attitudes"
         )
@@ -529,12 +521,13 @@ dtype : {{"float64", "float32"}}
             False: samples that span a single plane (a turntable, a vehicle
             that barely tilts) still get a calibration, valid only near the
             recorded attitudes (the refined fit; Li-Griffiths when the
-            samples trace one ellipse, diagnostics["model"]), with verdict
-            "degenerate", a reason and a CalibrationWarning. True:
-            CalibrationError (code "degenerate").
+            samples trace one ellipse, diagnostics["model"], decided by the
+            C++ run_auto), with verdict "degenerate", a reason and a
+            CalibrationWarning. True: CalibrationError (code "degenerate").
         diagnose : bool, default True
             The verdict ("good", "poor coverage", "degenerate", "poor fit")
-            and an actionable reason in the diagnostics.
+            and an actionable reason in the diagnostics (the C++
+            ``diagnose`` of the same pipeline run, not a second one).
 
     ``method="plane"`` and ``"ga"`` fit single-plane samples as asked, but
     set verdict "degenerate" and the reason and issue a CalibrationWarning.
@@ -547,6 +540,9 @@ Calibration
     plane_normal and lambda (input units) for plane methods, and for the GA
     fitness_history (best fitness per generation), ga_evaluations,
     ga_best_fitness, ga_settings; ``refined`` for the fit_method methods;
+    for auto, ``model``: which calibration the C++ pipeline returned
+    ("refined", "li-griffiths (single ellipse)", "algebraic (unrefined)",
+    "sphere");
     with diagnose (auto's default), ``verdict``, ``reason``, flatness, thickness, cells_hit,
     cells_total, residual_rms, residual_relative, radius, noise_sigma,
     condition, disagreement, heading_rms_deg).

@@ -24,8 +24,8 @@ def plane_lambda(
     better the plane. The GA minimises it; this function evaluates it for
     many planes in one call (one conditioning of the samples, then the batched
     C++ kernel, planes grouped by branch and evaluated 8 at a time across SIMD
-    lanes, without the GIL; a C-ordered float64 ``normals`` array is read in
-    place).
+    lanes, without the GIL; a float64 ``normals`` array is read without a
+    conversion, in blocks of 1024 planes).
 
     Parameters
     ----------

@@ -35,6 +35,8 @@ struct FitReport {
   std::string verdict;
   std::string reason;
   std::map<std::string, double> diagnosis;
+  // magcal::AutoFit::model (fit_method(..., "auto") only).
+  std::string model;
 };
 
 template <class S>
@@ -61,6 +63,7 @@ FitReport to_python(const magcal::FitReport<S>& r) {
 template <class S>
 FitReport to_python(const MethodFit<S>& r) {
   FitReport o = to_python(r.report);
+  if (r.is_auto) o.model = magcal::auto_model_name(r.model);
   if (!r.diagnosed) return o;
   const magcal::Diagnostics<S>& d = r.diagnostics;
   o.verdict = magcal::verdict_name(d.verdict);
@@ -181,6 +184,32 @@ CalibrationError
     When the core reports an error (including an unknown method).
 )doc";
 
+const char* const kCheckNotPlanarDoc = R"doc(The single-plane test of fit_method (magcal::check_not_planar, coverage.hpp).
+
+Conditions the samples and compares the thickness of the cloud off its
+plane with the ALS noise estimate (below 3 times: a single plane).
+
+Parameters
+----------
+samples : array_like, shape (N, 3)
+    Raw magnetometer samples, one per row.
+dtype : {"float64", "float32"}
+    Floating-point type of the C++ computation.
+
+Returns
+-------
+str or None
+    None when the samples pass; otherwise the sentence of the "degenerate"
+    CalibrationError that fit_method(refuse_planar=True) raises (exactly
+    planar samples, refused already by the conditioning, included).
+
+Raises
+------
+CalibrationError
+    When the samples cannot be conditioned for another reason (too few,
+    NaN or infinity).
+)doc";
+
 const char* const kFitGaDoc = R"doc(The paper's method: GA with simulated annealing over the plane (magcal::fit_ga).
 
 Parameters
@@ -237,6 +266,10 @@ magcal.fit() turns it into a Calibration; this class is the raw report.
       .def_readonly("reason", &FitReport::reason, "diagnose()'s actionable sentence; empty if not run.")
       .def_readonly("diagnosis", &FitReport::diagnosis,
                     "diagnose()'s measurements (flatness, cells_hit, residual_relative, ...); empty if not run.")
+      .def_readonly("model", &FitReport::model,
+                    "auto only: which calibration the pipeline reported (AutoFit::model): "
+                    "refined, li-griffiths (single ellipse), algebraic (unrefined) or sphere; "
+                    "empty for the other methods.")
       .def("__repr__", [](const FitReport& r) {
         return py::str("<FitReport n_samples={} norm_spread={!r} dtype={}>")
             .format(r.n_samples, r.norm_spread, r.dtype);
@@ -273,6 +306,68 @@ magcal.fit() turns it into a Calibration; this class is the raw report.
       },
       py::arg("samples"), py::arg("settings"), py::kw_only(), py::arg("field") = 1.0,
       py::arg("path") = "fast", py::arg("dtype") = "float64", kFitGaDoc);
+
+  m.def(
+      "check_not_planar",
+      [](py::handle samples, const std::string& dtype) -> std::optional<std::string> {
+        const bool f32 = parse_float32(dtype);
+        const Rows rows(samples, "samples");
+        const magcal::Error e = rows.visit([&](const auto& X) {
+          py::gil_scoped_release nogil;
+          return f32 ? check_not_planar_rows<float>(X) : check_not_planar_rows<double>(X);
+        });
+        if (!e) return std::nullopt;
+        if (e.code != magcal::ErrorCode::degenerate) raise_error(e);
+        char text[512];
+        magcal::format_error(e, text, sizeof(text));
+        return std::string(text);
+      },
+      py::arg("samples"), py::kw_only(), py::arg("dtype") = "float64", kCheckNotPlanarDoc);
+
+  m.def(
+      "fit_reduced_2d",
+      [](py::handle samples, double field, const std::string& dtype) {
+        const bool f32 = parse_float32(dtype);
+        const Rows rows(samples, "samples");
+        auto to_dict = [](const auto& c) {
+          py::dict d;
+          d["origin"] = Eigen::Vector3d(c.origin.template cast<double>());
+          d["basis"] = Eigen::Matrix<double, 3, 2>(c.basis.template cast<double>());
+          d["normal"] = Eigen::Vector3d(c.normal.template cast<double>());
+          d["axis"] = c.axis;
+          d["G"] = Eigen::Matrix2d(c.G.template cast<double>());
+          d["b"] = Eigen::Vector2d(c.b.template cast<double>());
+          d["field"] = static_cast<double>(c.field);
+          d["thickness"] = static_cast<double>(c.thickness);
+          return d;
+        };
+        return rows.visit([&](const auto& X) {
+          if (f32) {
+            auto r = [&] {
+              py::gil_scoped_release nogil;
+              return fit_reduced_2d_rows<float>(X, field);
+            }();
+            return to_dict(value_or_raise(r));
+          }
+          auto r = [&] {
+            py::gil_scoped_release nogil;
+            return fit_reduced_2d_rows<double>(X, field);
+          }();
+          return to_dict(value_or_raise(r));
+        });
+      },
+      py::arg("samples"), py::kw_only(), py::arg("field") = 1.0, py::arg("dtype") = "float64",
+      R"doc(The reduced 2-D model of single-plane samples (magcal::fit_reduced_2d, reduced2d.hpp).
+
+Returns the fields of magcal::Calibration2D as a dict of float64 arrays and
+numbers: origin (3,), basis (3, 2), normal (3,), axis, G (2, 2), b (2,),
+field, thickness. magcal.fit_reduced_2d wraps it in a Calibration2D.
+
+Raises
+------
+CalibrationError
+    Too few samples, NaN, samples on a line, no ellipse, a bad field.
+)doc");
 
   const magcal::MethodOptions defaults;
   m.def(

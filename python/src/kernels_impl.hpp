@@ -45,24 +45,18 @@ magcal::Error plane_lambda_rows(const RowsMap<T>& X, const RowsMap<double>& norm
   const auto solver = magcal::PlaneSolver<S>::create(cs.value());
   if (!solver) return solver.error();
   // The batched kernel (PlaneSolver::lambda_batch: planes grouped by branch,
-  // kBatch lanes at a time) on blocks of kBlock planes. C-ordered normals
-  // (the usual (M, 3) float64 array) are read in place as Vector3d; strided
-  // ones are copied block by block into a stack buffer.
+  // kBatch lanes at a time) on blocks of kBlock planes. lambda_batch reads
+  // packed Vector3d; the normals (the Eigen::Map `normals`, any strides) are
+  // copied block by block into a stack buffer (24 KiB, a few ns per plane
+  // against ~180 ns for the kernel).
   constexpr Eigen::Index kBlock = 1024;
   using N3 = Eigen::Matrix<double, 3, 1>;
-  static_assert(sizeof(N3) == 3 * sizeof(double), "Vector3d must be three packed doubles");
-  const bool packed = normals.innerStride() == 1 && (M <= 1 || normals.outerStride() == 3);
-  N3 buf[kBlock];  // filled before use when !packed
+  N3 buf[kBlock];
   S lam[kBlock];
   for (Eigen::Index c0 = 0; c0 < M; c0 += kBlock) {
     const Eigen::Index m = M - c0 < kBlock ? M - c0 : kBlock;
-    const N3* src = buf;
-    if (packed) {
-      src = reinterpret_cast<const N3*>(normals.data() + c0 * 3);
-    } else {
-      for (Eigen::Index i = 0; i < m; ++i) buf[i] = normals.row(c0 + i).transpose();
-    }
-    solver->lambda_batch(src, lam, static_cast<int>(m));
+    for (Eigen::Index i = 0; i < m; ++i) buf[i] = normals.row(c0 + i).transpose();
+    solver->lambda_batch(buf, lam, static_cast<int>(m));
     for (Eigen::Index i = 0; i < m; ++i)
       out[c0 + i] = std::isfinite(lam[i]) ? static_cast<double>(cs->to_input_lambda(lam[i])) : nan;
   }

@@ -233,3 +233,80 @@ TEST_CASE("auto keeps the most isotropic of equivalent refinements on thin data"
   CHECK(e_pick[3] < 1.5);
   CHECK(e_pick[3] <= e_min[3]);
 }
+
+TEST_CASE("auto fits a level turntable as one ellipse and keeps the refinement on tilted data",
+          "[methods]") {
+  // Level heading, the attitudes a turntable covers.
+  HeadingTestSettings level;
+  level.max_tilt_deg = 0;
+  level.tilt_steps = 1;
+  AutoSettings as;
+  as.refuse_planar = false;
+  MethodOptions mo;
+  mo.refuse_planar = false;
+  for (const double noise : {0.005, 0.01, 0.02}) {
+    for (std::uint64_t seed = 1; seed <= 2; ++seed) {
+      const auto c = make(Coverage::plane, 1000, noise, seed);
+      const auto a = run_auto<double>(c.X, as);
+      REQUIRE(a.ok());
+      const double e = heading_rms_error(a->report.calibration, methods_test::truth(c), level);
+      const double e_ref = heading_rms_error(a->refined.calibration, methods_test::truth(c), level);
+      INFO("noise " << noise << " seed " << seed << ": thickness / noise "
+                    << a->thickness / a->noise_sigma << ", level heading " << e
+                    << " deg (refinement " << e_ref << " deg)");
+      CHECK(a->model == AutoModel::single_ellipse);
+      CHECK(std::string(auto_model_name(a->model)) == "li-griffiths (single ellipse)");
+      CHECK(a->thickness < 1.5 * a->noise_sigma);
+      CHECK(e < 0.5);
+      CHECK(e < e_ref);
+      // The report is fit_li_griffiths's, and fit_method("auto") says the same.
+      const auto lg = fit_li_griffiths<double>(c.X);
+      REQUIRE(lg.ok());
+      CHECK(a->report.calibration.G == lg->calibration.G);
+      CHECK(a->report.calibration.b == lg->calibration.b);
+      const auto fm = fit_method<double>(c.X, "auto", mo);
+      REQUIRE(fm.ok());
+      CHECK(fm->calibration.b == lg->calibration.b);
+    }
+  }
+  // A vehicle tilting +-5 deg at 1 % noise: thin (about 2.5 x noise, below
+  // check_not_planar's 3) but thick enough: the refinement is kept.
+  const auto v = make(Coverage::vehicle, 1000, 0.01, 1, 0, 5);
+  const auto a = run_auto<double>(v.X, as);
+  REQUIRE(a.ok());
+  INFO("thickness / noise " << a->thickness / a->noise_sigma);
+  CHECK(a->thickness > 1.5 * a->noise_sigma);
+  CHECK(a->model == AutoModel::refined);
+  CHECK(a->report.calibration.G == a->refined.calibration.G);
+  // The switch can be turned off.
+  AutoSettings off = as;
+  off.single_ellipse_thickness = 0;
+  const auto c = make(Coverage::plane, 1000, 0.01, 1);
+  const auto r = run_auto<double>(c.X, off);
+  REQUIRE(r.ok());
+  CHECK(r->model == AutoModel::refined);
+}
+
+TEST_CASE("fit_method gives each method's own entry point bit for bit", "[methods]") {
+  // fit_method conditions once and reuses the planarity check's ALS solve.
+  const auto c = make(Coverage::cap, 800, 0.01, 4, 70);
+  MethodOptions opt;
+  opt.fit.field = 48.5;
+  opt.ga = GaSettings::fast();
+  opt.ga.threads = 1;
+  auto same = [](const Result<FitReport<double>>& x, const Result<FitReport<double>>& y) {
+    REQUIRE(x.ok());
+    REQUIRE(y.ok());
+    CHECK(x->calibration.G == y->calibration.G);
+    CHECK(x->calibration.b == y->calibration.b);
+    CHECK(x->norm.std == y->norm.std);
+  };
+  same(fit_method<double>(c.X, "sphere", opt), fit_sphere<double>(c.X, opt.fit));
+  same(fit_method<double>(c.X, "li-griffiths", opt), fit_li_griffiths<double>(c.X, opt.fit));
+  same(fit_method<double>(c.X, "als", opt), fit_als<double>(c.X, opt.fit));
+  same(fit_method<double>(c.X, "ga-scale-free", opt), fit_ga_scale_free<double>(c.X, opt.ga, opt.fit));
+  opt.als.max_evaluations = 60;  // not the check's settings: solved again
+  same(fit_method<double>(c.X, "als", opt), fit_als<double>(c.X, opt.fit, opt.als));
+  opt.refuse_planar = false;
+  same(fit_method<double>(c.X, "als", opt), fit_als<double>(c.X, opt.fit, opt.als));
+}

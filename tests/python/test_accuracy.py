@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import magcal
+from magcal import _core
 
 ROOT = Path(__file__).resolve().parents[2]
 BENCH = ROOT / "bench" / "accuracy.py"
@@ -81,6 +82,69 @@ def test_auto_on_a_turntable_warns_and_holds_at_level():
     with pytest.raises(magcal.CalibrationError) as info:
         magcal.fit(X, refuse_planar=True)
     assert info.value.code == "degenerate"
+
+
+def test_auto_single_ellipse_is_decided_in_the_core():
+    # The C++ run_auto picks Li-Griffiths (AutoFit::model) with or without
+    # diagnose; the Python layer only reports it, and warns.
+    X, K, b = _turntable(seed=6)
+    assert _core.fit_method(X, "auto", refuse_planar=False).model == "li-griffiths (single ellipse)"
+    lg = _core.fit_method(X, "li-griffiths", refuse_planar=False)
+    with pytest.warns(magcal.CalibrationWarning, match="span only a plane"):
+        cal = magcal.fit(X, diagnose=False)
+    assert cal.diagnostics["model"] == "li-griffiths (single ellipse)"
+    assert cal.diagnostics["verdict"] == "degenerate"
+    assert np.array_equal(np.asarray(cal.G), np.asarray(lg.G)) and np.array_equal(np.asarray(cal.b), np.asarray(lg.b))
+    # Tilting +-20 deg: the refinement, no warning.
+    Xv, _, _ = A.make_samples(CASE["tilt20"], 1000, 0.01, 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", magcal.CalibrationWarning)
+        assert magcal.fit(Xv).diagnostics["model"] == "refined"
+
+
+def test_check_not_planar_binding():
+    X, _, _ = _turntable()
+    reason = _core.check_not_planar(X)
+    assert reason is not None and "span only a plane" in reason and "fit_reduced_2d" in reason
+    Xv, _, _ = A.make_samples(CASE["full"], 500, 0.01, 1)
+    assert _core.check_not_planar(Xv) is None
+    assert _core.check_not_planar(Xv, dtype="float32") is None
+    # The same sentence as fit_method's refusal.
+    with pytest.raises(magcal.CalibrationError) as info:
+        _core.fit_method(X, "sphere")
+    assert str(info.value) == reason
+    with pytest.raises(magcal.CalibrationError):
+        _core.check_not_planar(X[:5])
+
+
+def test_reduced_2d_model_on_a_turntable():
+    # Level heading of the noise-free samples against the true yaw, after the
+    # constant offset between the fitted (u, v) axes and the body axes.
+    rng = np.random.default_rng(8)
+    n = 1000
+    yaw = 2 * np.pi * rng.random(n)
+    R = A.rot_ypr(yaw, np.zeros(n), np.zeros(n))
+    u = np.einsum("nji,j->ni", R, A.field_ned())
+    K, b = A.default_K(), A.DEFAULT_B
+    x0 = u @ K.T + b
+    X = x0 + 0.005 * rng.normal(size=(n, 3))
+    cal = magcal.fit_reduced_2d(X, field=2.0)
+    assert isinstance(cal, magcal.Calibration2D)
+    assert cal.axis == 2 and cal.field == 2.0
+    assert cal.thickness == pytest.approx(0.005, rel=0.25)
+    d = A.wrap180(cal.heading(x0) - np.degrees(yaw))
+    offset = np.degrees(np.arctan2(np.mean(np.sin(np.radians(d))), np.mean(np.cos(np.radians(d)))))
+    assert np.sqrt(np.mean(A.wrap180(d - offset) ** 2)) < 0.2
+    assert np.abs(np.linalg.norm(cal.apply(x0), axis=1) / 2.0 - 1).max() < 0.01
+    # The centre: the hard iron plus the vertical field seen through K.
+    assert np.linalg.norm(cal.hard_iron() - (b + K @ (A.field_ned() * [0, 0, 1]))) < 5e-3
+    assert cal.apply(X[0]).shape == (2,) and isinstance(cal.heading(X[0]), float)
+    assert magcal.fit_reduced_2d(X, dtype="float32").axis == 2
+    with pytest.raises(magcal.CalibrationError) as info:
+        magcal.fit_reduced_2d(np.c_[np.arange(50.0), 2 * np.arange(50.0), np.ones(50)])
+    assert info.value.code == "degenerate"
+    with pytest.raises(ValueError):
+        cal.apply(np.ones((4, 2)))
 
 
 def test_auto_beats_the_paper_at_small_tilt_in_the_covered_range():
