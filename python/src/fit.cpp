@@ -170,7 +170,9 @@ refine_max_iterations, refine_tolerance, refine_initial_damping
 refuse_planar : bool
     MethodOptions.refuse_planar: refuse samples spanning a single plane.
 diagnose : bool
-    Also run magcal::diagnose and fill verdict, reason and diagnosis.
+    Also run magcal::diagnose and fill verdict, reason and diagnosis (for
+    "auto" on the same run of the pipeline: run_auto once, then
+    diagnose(X, auto_fit)).
 dtype : {"float64", "float32"}
     Floating-point type of the C++ computation.
 
