@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "magcal/detail/rng.hpp"
+#include "magcal/detail/simd.hpp"
 #include "magcal/parallel/omp.hpp"
 #include "magcal/result.hpp"
 
@@ -109,15 +110,21 @@ void evaluate_range(const Fitness& fitness, const Eigen::Vector3d* genes, double
   }
 }
 
-inline double clamp_gene(double x) {
-  // Reflect once at the bounds of [-1, 1] (keeps the distribution smooth
-  // there; exact for |x| <= 3, which covers every child of the default
-  // settings), then clamp. Branch-free selects.
-  // min(x, 2 - x) is 2 - x exactly when x > 1, max(x, -2 - x) is -2 - x
-  // exactly when x < -1: branch-free.
-  x = std::min(x, 2 - x);
-  x = std::max(x, -2 - x);
-  return std::min(1.0, std::max(-1.0, x));
+/// Reflects a gene once at the bounds of [-1, 1] (keeps the distribution
+/// smooth there; exact for |x| <= 3, which covers every child of the default
+/// settings), then clamps; lane-wise on a Pack<double, L> (L = 1: a double).
+/// min(x, 2 - x) is 2 - x exactly when x > 1, max(x, -2 - x) is -2 - x
+/// exactly when x < -1: branch-free selects, with std::min / std::max's
+/// operand order.
+template <int L = 1>
+MAGCAL_ALWAYS_INLINE typename Pack<double, L>::V clamp_gene(typename Pack<double, L>::V x) {
+  using DP = Pack<double, L>;
+  const typename DP::V two = DP::bc(2.0), mtwo = DP::bc(-2.0), one = DP::bc(1.0),
+                       mone = DP::bc(-1.0);
+  x = DP::select(two - x < x, two - x, x);       // std::min(x, 2 - x)
+  x = DP::select(x < mtwo - x, mtwo - x, x);     // std::max(x, -2 - x)
+  x = DP::select(mone < x, x, mone);             // std::max(-1.0, x)
+  return DP::select(x < one, x, one);            // std::min(1.0, x)
 }
 
 inline double median_abs(std::vector<double> v) {
@@ -199,6 +206,112 @@ Result<GaResult> run_ga(const Fitness& fitness, const GaSettings& set, const Bac
   const std::uint32_t cross_thr = threshold16(set.crossover);
   const std::uint64_t seed_key = detail::mix64(set.seed ^ 0x6A09E667F3BCC909ull);
 
+  // The children of slots [begin, end), kL slots at a time across SIMD
+  // lanes (structure of arrays: lane l is slot i0 + l). Every slot goes
+  // through the same vector code, tail lanes included (their results are
+  // dropped), so a child does not depend on the range it is built in, and
+  // the integer work (SplitMix64, FastMod) is exact: the draws are those of
+  // Rng::segment, next() and below() in the order given above.
+  constexpr int kL = detail::simd_lanes<double>();
+  using UP = detail::UPack<kL>;
+  using DP = detail::Pack<double, kL>;
+  using U = typename UP::U;
+  using V = typename UP::V;
+  using M = typename UP::M;
+  const std::uint64_t seg_step = stride * 0x9E3779B97F4A7C15ull;
+  const U lane_offset = UP::iota() * seg_step;
+  auto make_children = [&](int begin, int end, std::uint64_t base, std::uint32_t mthr,
+                           double sig) {
+    const double* const fitp = fit.data();  // the previous generation (swapped each one)
+    const double* const popp = pop.data()->data();
+    const U cthr = UP::bc(cross_thr), mthrv = UP::bc(mthr);
+    const U one_bits = UP::bc(0x3FF0000000000000ull);
+    const int tour = set.tournament;
+    for (int i0 = begin; i0 < end; i0 += kL) {
+      U state = UP::bc(base + static_cast<std::uint64_t>(i0) * seg_step) + lane_offset;
+      auto draw = [&state]() {
+        state += 0x9E3779B97F4A7C15ull;
+        U z = state;
+        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+        z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+        return z ^ (z >> 31);
+      };
+      // Tournaments: candidates 0 .. t-1 for the first parent, t .. 2t-1
+      // for the second, two per draw (low half first). Ties keep the
+      // earlier candidate.
+      U w[2];
+      {
+        U r = UP::bc(0);
+        int t = 0;
+        for (int k = 0; k < 2; ++k) {
+          U wk = UP::bc(0);
+          V fk = DP::bc(0);
+          for (int j = 0; j < tour; ++j, ++t) {
+            if ((t & 1) == 0) r = draw();
+            const U c = modP.mod_lanes(r & 0xFFFFFFFFull);
+            r >>= 32;
+            const V fc = UP::gather(fitp, c);
+            if (j == 0) {
+              wk = c, fk = fc;
+            } else {
+              const M take = fc > fk;
+              wk = UP::select(take, c, wk);
+              fk = DP::select(take, fc, fk);
+            }
+          }
+          w[k] = wk;
+        }
+      }
+      const U dec = draw();
+      const U ub = draw();
+      V x[3], m0[3];
+      for (int d = 0; d < 3; ++d) {
+        x[d] = UP::gather(popp + d, w[0], 3);
+        m0[d] = UP::gather(popp + d, w[1], 3);
+      }
+      // Blend crossover (BLX-0.5) with the mate's sign aligned: (a, b, g)
+      // and -(a, b, g) are the same plane. Branch-free selects (the
+      // decisions are random).
+      const V dot = m0[0] * x[0] + m0[1] * x[1] + m0[2] * x[2];
+      const V sgn = UP::as_double((UP::bits(dot) & 0x8000000000000000ull) | one_bits);  // copysign(1, dot)
+      const M cross = (dec & 0xFFFFull) < cthr;
+      V y[3];
+      for (int d = 0; d < 3; ++d) {
+        const V md = sgn * m0[d];
+        const V lo = DP::select(md < x[d], md, x[d]), hi = DP::select(x[d] < md, md, x[d]);
+        // 21-bit uniform: the field placed at the top of a [1, 2) mantissa.
+        const V u = UP::as_double((((ub >> (21 * d)) & 0x1FFFFFull) << 31) | one_bits) - 1.0;
+        const V blx = (lo - 0.5 * (hi - lo)) + 2.0 * (hi - lo) * u;
+        // Mutation: a near-normal step with probability pm per gene: the
+        // Irwin-Hall sum of the draw's four 16-bit fields (Rng::normal_from),
+        // two fields per 32-bit half at a time.
+        const M mut = ((dec >> (16 * (d + 1))) & 0xFFFFull) < mthrv;
+        const U rn = draw();
+        const U pair = (rn & 0x0000FFFF0000FFFFull) + ((rn >> 16) & 0x0000FFFF0000FFFFull);
+        const U sum = (pair & 0xFFFFFFFFull) + (pair >> 32);  // < 2^18
+        // sum as a double: exact through the mantissa of 2^52.
+        const V sd = UP::as_double(sum | 0x4330000000000000ull) - 0x1.0p52;
+        const V step = sig * ((sd - 4 * 32767.5) * (1.7320508075688772 / 65536.0));
+        y[d] = detail::clamp_gene<kL>(DP::select(cross, blx, x[d]) +
+                                      DP::select(mut, step, DP::bc(0.0)));
+      }
+      const M tiny = y[0] * y[0] + y[1] * y[1] + y[2] * y[2] < 1e-12;
+      for (int d = 0; d < 3; ++d) y[d] = DP::select(tiny, x[d], y[d]);
+      // Metropolis uniform, 53 bits (Rng::uniform): the high 52 through a
+      // [1, 2) mantissa, the lowest as 0 or 2^-53 (both steps exact).
+      const U ru = draw();
+      const V ua = (UP::as_double((ru >> 12) | one_bits) - 1.0) +
+                   UP::as_double((0 - ((ru >> 11) & 1ull)) & 0x3CA0000000000000ull);
+      const int g = end - i0 < kL ? end - i0 : kL;
+      for (int l = 0; l < g; ++l) {
+        const std::size_t si = static_cast<std::size_t>(i0 + l);
+        child[si] = Eigen::Vector3d(DP::get(y[0], l), DP::get(y[1], l), DP::get(y[2], l));
+        parent[si] = static_cast<int>(UP::get(w[0], l));
+        uacc[si] = DP::get(ua, l);
+      }
+    }
+  };
+
   for (int gen = 0; gen < G; ++gen) {
     const double frac = G > 1 ? static_cast<double>(gen) / (G - 1) : 0.0;
     const double T = set.temperature * std::pow(cool, gen);
@@ -211,61 +324,7 @@ Result<GaResult> run_ga(const Fitness& fitness, const GaSettings& set, const Bac
 
     // Selection, crossover, mutation, evaluation: one stream per slot.
     backend.for_range(P, [&](int begin, int end) {
-      // Locals, so that the stores below cannot alias them (no reloads).
-      const std::uint32_t cthr = cross_thr, mthr = mut_thr;
-      const double sig = sigma;
-      const int tour = set.tournament;
-      for (int i = begin; i < end; ++i) {
-        detail::Rng rng = detail::Rng::segment(base, stride, static_cast<std::uint64_t>(i));
-        // Tournaments: candidates 0 .. t-1 for the first parent, t .. 2t-1
-        // for the second, two per draw (low half first). Ties keep the
-        // earlier candidate.
-        int w[2];
-        {
-          std::uint64_t r = 0;
-          int t = 0;
-          for (int k = 0; k < 2; ++k) {
-            int wk = 0;
-            double fk = 0;
-            for (int j = 0; j < tour; ++j, ++t) {
-              if ((t & 1) == 0) r = rng.next();
-              const int c = static_cast<int>(modP.mod(static_cast<std::uint32_t>(r)));
-              r >>= 32;
-              const double fc = fit[static_cast<std::size_t>(c)];
-              const bool take = (j == 0) | (fc > fk);
-              wk = take ? c : wk;
-              fk = take ? fc : fk;
-            }
-            w[k] = wk;
-          }
-        }
-        const int p1 = w[0], p2 = w[1];
-        const std::uint64_t dec = rng.next();
-        const std::uint64_t ub = rng.next();
-        const Eigen::Vector3d x = pop[static_cast<std::size_t>(p1)];
-        const Eigen::Vector3d m0 = pop[static_cast<std::size_t>(p2)];
-        // Blend crossover (BLX-0.5) with the mate's sign aligned: (a, b, g)
-        // and -(a, b, g) are the same plane. The selects are products with
-        // exact 0/1 factors (branch-free; the decisions are random).
-        const double sgn = std::copysign(1.0, m0.dot(x));
-        const double cross = static_cast<double>(static_cast<std::uint32_t>(dec & 0xFFFF) < cthr);
-        Eigen::Vector3d y;
-        for (int d = 0; d < 3; ++d) {
-          const double md = sgn * m0[d];
-          const double lo = std::min(x[d], md), hi = std::max(x[d], md);
-          const double u = static_cast<double>((ub >> (21 * d)) & 0x1FFFFF) * 0x1.0p-21;
-          const double blx = (lo - 0.5 * (hi - lo)) + 2.0 * (hi - lo) * u;
-          // Mutation: a near-normal step with probability pm per gene.
-          const double mut =
-              static_cast<double>(static_cast<std::uint32_t>((dec >> (16 * (d + 1))) & 0xFFFF) < mthr);
-          const double step = sig * detail::Rng::normal_from(rng.next());
-          y[d] = detail::clamp_gene((cross * blx + (1.0 - cross) * x[d]) + mut * step);
-        }
-        if (y.squaredNorm() < 1e-12) y = x;
-        child[static_cast<std::size_t>(i)] = y;
-        parent[static_cast<std::size_t>(i)] = p1;
-        uacc[static_cast<std::size_t>(i)] = rng.uniform();
-      }
+      make_children(begin, end, base, mut_thr, sigma);
       detail::evaluate_range(fitness, child.data(), cfit.data(), begin, end);
       // Simulated-annealing screening (Eq. 24): the child replaces its
       // parent if it is fitter, else if u < exp((S(y) - S(x)) / T). exp is

@@ -322,11 +322,26 @@ TEST_CASE("FastMod gives x % d exactly (the GA's tournament draws)", "[ga]") {
   for (const std::uint32_t d : {1u, 2u, 3u, 7u, 80u, 600u, 601u, 1024u, 65537u, 2147483647u,
                                 4294967295u}) {
     const magcal::detail::FastMod m(d);
-    for (std::uint32_t x : {0u, 1u, d - 1, d, d + 1, 2147483647u, 4294967295u})
+    // mod_lanes: the same numbers lane by lane, as the GA's vectorised
+    // child loop uses it (a vector of lanes, and a plain uint64).
+    constexpr int L = magcal::detail::simd_lanes<double>();
+    using UP = magcal::detail::UPack<L>;
+    for (std::uint32_t x : {0u, 1u, d - 1, d, d + 1, 2147483647u, 4294967295u}) {
       CHECK(m.mod(x) == x % d);
-    for (int i = 0; i < 2000; ++i) {
-      const auto x = static_cast<std::uint32_t>(rng());
-      CHECK(m.mod(x) == x % d);
+      CHECK(m.mod_lanes(std::uint64_t{x}) == x % d);
+    }
+    for (int i = 0; i < 2000; i += L) {
+      typename UP::U v = UP::bc(0);
+      std::uint32_t xs[L];
+      for (int l = 0; l < L; ++l) {
+        xs[l] = static_cast<std::uint32_t>(rng());
+        if constexpr (L > 1) v[l] = xs[l]; else v = xs[l];
+      }
+      const typename UP::U r = m.mod_lanes(v);
+      for (int l = 0; l < L; ++l) {
+        CHECK(m.mod(xs[l]) == xs[l] % d);
+        CHECK(UP::get(r, l) == xs[l] % d);
+      }
     }
   }
 }

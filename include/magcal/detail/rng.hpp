@@ -28,6 +28,16 @@ class FastMod {
     return x % d_;
 #endif
   }
+  /// mod() lane by lane for 32-bit values held in 64-bit integer lanes (a
+  /// std::uint64_t or a UPack vector, simd.hpp), with 64-bit products only:
+  /// the same numbers as mod(). The high half of the 128-bit product is
+  /// assembled from the two 32-bit halves of the low factor.
+  template <class U>
+  U mod_lanes(U x) const {
+    const U low = x * m_;  // m x mod 2^64
+    const U lh = low >> 32, ll = low & 0xFFFFFFFFull;
+    return (lh * static_cast<std::uint64_t>(d_) + ((ll * static_cast<std::uint64_t>(d_)) >> 32)) >> 32;
+  }
   std::uint32_t divisor() const { return d_; }
 
  private:

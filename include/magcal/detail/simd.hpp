@@ -8,7 +8,9 @@
 #pragma once
 
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <type_traits>
 
@@ -107,6 +109,66 @@ struct Pack<Scalar, L, std::enable_if_t<(L > 1)>> {
   static MAGCAL_ALWAYS_INLINE Scalar get(V v, int l) { return v[l]; }
   static MAGCAL_ALWAYS_INLINE bool get(M m, int l) { return m[l] != 0; }
   static MAGCAL_ALWAYS_INLINE void set(V& v, int l, Scalar x) { v[l] = x; }
+};
+#endif
+
+/// 64-bit unsigned integer lanes next to Pack<double, L> (the same register
+/// width; comparisons give Pack<double, L>::M masks): the GA's random
+/// number generation and index arithmetic across children (ga.hpp).
+/// Integer arithmetic is exact, so lanes give the scalar results bit for bit.
+template <int L, class = void>
+struct UPack;
+
+template <int L>
+struct UPack<L, std::enable_if_t<(L == 1)>> {
+  using U = std::uint64_t;
+  using V = double;
+  using M = bool;
+  static MAGCAL_ALWAYS_INLINE U bc(std::uint64_t x) { return x; }
+  static MAGCAL_ALWAYS_INLINE U iota() { return 0; }
+  static MAGCAL_ALWAYS_INLINE U select(M m, U a, U b) { return m ? a : b; }
+  /// The double whose bit pattern is u.
+  static MAGCAL_ALWAYS_INLINE V as_double(U u) {
+    V d;
+    std::memcpy(&d, &u, sizeof d);
+    return d;
+  }
+  /// The bit pattern of d.
+  static MAGCAL_ALWAYS_INLINE U bits(V d) {
+    U u;
+    std::memcpy(&u, &d, sizeof u);
+    return u;
+  }
+  static MAGCAL_ALWAYS_INLINE V gather(const double* base, U idx, std::size_t stride = 1) {
+    return base[idx * stride];
+  }
+  static MAGCAL_ALWAYS_INLINE std::uint64_t get(U u, int) { return u; }
+};
+
+#ifdef MAGCAL_VECTOR_EXTENSIONS
+template <int L>
+struct UPack<L, std::enable_if_t<(L > 1)>> {
+  // (A dependent element type: g++ drops a dependent vector_size on a
+  // non-dependent one.)
+  using E = std::conditional_t<(L > 1), std::uint64_t, void>;
+  typedef E U __attribute__((vector_size(8 * L)));
+  using V = typename Pack<double, L>::V;
+  using M = typename Pack<double, L>::M;
+  static MAGCAL_ALWAYS_INLINE U bc(std::uint64_t x) { return U{} + x; }
+  static MAGCAL_ALWAYS_INLINE U iota() {
+    U u{};
+    for (int l = 0; l < L; ++l) u[l] = static_cast<std::uint64_t>(l);
+    return u;
+  }
+  static MAGCAL_ALWAYS_INLINE U select(M m, U a, U b) { return (U)(((M)a & m) | ((M)b & ~m)); }
+  static MAGCAL_ALWAYS_INLINE V as_double(U u) { return (V)u; }
+  static MAGCAL_ALWAYS_INLINE U bits(V d) { return (U)d; }
+  static MAGCAL_ALWAYS_INLINE V gather(const double* base, U idx, std::size_t stride = 1) {
+    V r{};
+    for (int l = 0; l < L; ++l) r[l] = base[idx[l] * stride];
+    return r;
+  }
+  static MAGCAL_ALWAYS_INLINE std::uint64_t get(U u, int l) { return u[l]; }
 };
 #endif
 
