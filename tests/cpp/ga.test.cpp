@@ -3,6 +3,8 @@
 #include "catch.hpp"
 #include "test_util.hpp"
 
+#include <cstring>
+
 using magcal::GaResult;
 using magcal::GaSettings;
 using magcal::PaperFitness;
@@ -331,12 +333,12 @@ TEST_CASE("FastMod gives x % d exactly (the GA's tournament draws)", "[ga]") {
       CHECK(m.mod_lanes(std::uint64_t{x}) == x % d);
     }
     for (int i = 0; i < 2000; i += L) {
-      typename UP::U v = UP::bc(0);
       std::uint32_t xs[L];
-      for (int l = 0; l < L; ++l) {
-        xs[l] = static_cast<std::uint32_t>(rng());
-        if constexpr (L > 1) v[l] = xs[l]; else v = xs[l];
-      }
+      std::uint64_t lanes[L];
+      for (int l = 0; l < L; ++l) lanes[l] = xs[l] = static_cast<std::uint32_t>(rng());
+      typename UP::U v = UP::bc(0);
+      static_assert(sizeof v == sizeof lanes, "one 64-bit lane per value");
+      std::memcpy(&v, lanes, sizeof v);
       const typename UP::U r = m.mod_lanes(v);
       for (int l = 0; l < L; ++l) {
         CHECK(m.mod(xs[l]) == xs[l] % d);

@@ -14,6 +14,15 @@
 #include "magcal/common.hpp"
 #include "magcal/detail/simd.hpp"
 
+// Full unrolling of the kernel's small fixed loops: g++ -O3 otherwise keeps
+// the (i, j) loops of reduce() as loops, with the index tables on the stack
+// and branches on i and j (measured: 450 -> 320 instructions for one plane).
+#if defined(__GNUC__) || defined(__clang__)
+#define MAGCAL_UNROLL _Pragma("GCC unroll 16")
+#else
+#define MAGCAL_UNROLL
+#endif
+
 namespace magcal {
 namespace detail {
 
@@ -78,6 +87,7 @@ struct PlaneKernel {
     // w = (a, b, d) = (0, 1, 3), z = (c, e, f) = (2, 4, 5).
     // Nw = [[-pp, 0, -p], [-qq, -q, 0], [-pq2, -p, -q]]; wz = Rww Nw + Rwz.
     constexpr int wi[3] = {0, 1, 3}, zi[3] = {2, 4, 5};
+    MAGCAL_UNROLL
     for (int i = 0; i < 3; ++i) {
       const Scalar r0 = R[wi[i]][0], r1 = R[wi[i]][1], r3 = R[wi[i]][3];
       r.wz[i][0] = R[wi[i]][2] - pp * r0 - qq * r1 - pq2 * r3;
@@ -87,7 +97,9 @@ struct PlaneKernel {
     // zz = Nw^T wz + Rwz^T Nw + Rzz (symmetric); column i of Nw^T c is
     // sum_k Nw[k][i] c[k].
     V zz[3][3];
+    MAGCAL_UNROLL
     for (int i = 0; i < 3; ++i)
+      MAGCAL_UNROLL
       for (int j = i; j < 3; ++j) {
         V a, b;
         const V c0 = r.wz[0][j], c1 = r.wz[1][j], c2 = r.wz[2][j];
@@ -100,24 +112,33 @@ struct PlaneKernel {
         else b = -(p * e0 + q * e2);
         zz[i][j] = a + b + R[zi[i]][zi[j]];
       }
-    // LDL^T of zz (positive definite for non-degenerate data).
+    // LDL^T of zz (positive definite for non-degenerate data). The second
+    // pivot comes from the leading 2x2 minor, m2 = d0 d1, so that 1/d0 and
+    // 1/m2 are two independent divisions instead of two chained ones (the
+    // pivots are the same numbers up to rounding; no 3x3 cofactors, whose
+    // cancellations cost accuracy).
     const V d0 = zz[0][0];
+    const V m2 = d0 * zz[1][1] - zz[0][1] * zz[0][1];
     const V id0 = Scalar(1) / d0;
+    const V im2 = Scalar(1) / m2;
     const V l10 = zz[0][1] * id0, l20 = zz[0][2] * id0;
-    const V d1 = zz[1][1] - l10 * zz[0][1];
-    const V id1 = Scalar(1) / d1;
-    const V l21 = (zz[1][2] - l10 * zz[0][2]) * id1;
+    const V d1 = m2 * id0;
+    const V id1 = d0 * im2;
+    const V l21 = (d0 * zz[1][2] - zz[0][1] * zz[0][2]) * im2;
     const V d2 = zz[2][2] - l20 * zz[0][2] - l21 * l21 * d1;
     const V id2 = Scalar(1) / d2;
     r.l10 = l10, r.l20 = l20, r.l21 = l21, r.id0 = id0, r.id1 = id1, r.id2 = id2;
     // Y = L^-1 wz^T (one column per row of wz); R~ = Rww - Y^T D^-1 Y.
     V y[3][3];
+    MAGCAL_UNROLL
     for (int i = 0; i < 3; ++i) {
       y[i][0] = r.wz[i][0];
       y[i][1] = r.wz[i][1] - l10 * y[i][0];
       y[i][2] = r.wz[i][2] - l20 * y[i][0] - l21 * y[i][1];
     }
+    MAGCAL_UNROLL
     for (int i = 0; i < 3; ++i)
+      MAGCAL_UNROLL
       for (int j = i; j < 3; ++j) {
         r.Rt[i][j] = R[wi[i]][wi[j]] - (y[i][0] * y[j][0] * id0 + y[i][1] * y[j][1] * id1 +
                                         y[i][2] * y[j][2] * id2);
@@ -151,6 +172,21 @@ struct PlaneKernel {
     const V zero = P::bc(Scalar(0));
     const M good = P::land(P::land(a2 >= zero, a1 > zero), a0 <= zero);
     V x = -a0 / a1;
+    // In double, Newton's first step from x0 = -a0 / a1 in closed form,
+    // x1 = x0 (2 a0^2 - a0 a1 a2 + a1^3) / (3 a0^2 - 2 a0 a1 a2 + a1^3)
+    // (f(x0) = x0^2 (x0 + a2), since a1 x0 + a0 = 0): its division runs in
+    // parallel with x0's instead of after it, which saves one dependent
+    // step of the iteration below. Both polynomials are sums of
+    // non-negative terms when `good` holds (no cancellation); lanes where
+    // the denominator is not a positive finite number keep x0. Not in
+    // float, where one Newton step from x0 usually converges already.
+    if (sizeof(Scalar) == 8) {
+      const V a0s = a0 * a0, a012 = a0 * a1 * a2, a1c = a1 * a1 * a1;
+      const V num = Scalar(2) * a0s - a012 + a1c;
+      const V den = Scalar(3) * a0s - Scalar(2) * a012 + a1c;
+      const M use = P::land(P::land(good, den > zero), P::finite(den));
+      x = P::select(use, x * (num / den), x);
+    }
     const M need = P::land(ok, P::lnot(good));
     if (P::any(need)) {
       const V disc = P::max(a2 * a2 - Scalar(3) * a1, zero);
@@ -183,7 +219,9 @@ struct PlaneKernel {
   static MAGCAL_ALWAYS_INLINE void solution(const Reduction& r, int br, V lambda, V (&k1)[6],
                                             V (&w)[3]) {
     V Q[3][3];
+    MAGCAL_UNROLL
     for (int i = 0; i < 3; ++i)
+      MAGCAL_UNROLL
       for (int j = 0; j < 3; ++j) Q[i][j] = r.Rt[i][j];
     Q[0][1] -= Scalar(2) * lambda;
     Q[1][0] -= Scalar(2) * lambda;
@@ -201,9 +239,11 @@ struct PlaneKernel {
     const V n1 = c1[0] * c1[0] + c1[1] * c1[1] + c1[2] * c1[2];
     const V n2 = c2[0] * c2[0] + c2[1] * c2[1] + c2[2] * c2[2];
     const M u1 = n1 > n0, u2 = n2 > P::max(n0, n1);
+    MAGCAL_UNROLL
     for (int k = 0; k < 3; ++k) w[k] = P::select(u2, c2[k], P::select(u1, c1[k], c0[k]));
     // z = -zz^-1 wz^T w (zz = L D L^T).
     V v[3];
+    MAGCAL_UNROLL
     for (int j = 0; j < 3; ++j) v[j] = r.wz[0][j] * w[0] + r.wz[1][j] * w[1] + r.wz[2][j] * w[2];
     V t0 = v[0], t1 = v[1] - r.l10 * t0, t2 = v[2] - r.l20 * t0 - r.l21 * t1;
     t0 = t0 * r.id0, t1 = t1 * r.id1, t2 = t2 * r.id2;
@@ -213,6 +253,7 @@ struct PlaneKernel {
     // (a, b, d) = w + Nw z in the permuted order, then un-permute.
     const V kp[6] = {w[0] - r.pp * z0 - r.p * z2, w[1] - r.qq * z0 - r.q * z1, z0,
                      w[2] - r.pq2 * z0 - r.p * z1 - r.q * z2, z1, z2};
+    MAGCAL_UNROLL
     for (int i = 0; i < 6; ++i) k1[kBranchPermutation[br][i]] = kp[i];
   }
 
@@ -221,6 +262,7 @@ struct PlaneKernel {
   static MAGCAL_ALWAYS_INLINE M ellipsoid_test(const PlaneKernelData<Scalar>& d, const V (&k1)[6],
                                                V lambda) {
     V g[4];
+    MAGCAL_UNROLL
     for (int r = 0; r < 4; ++r)
       g[r] = d.K2[r][0] * k1[0] + d.K2[r][1] * k1[1] + d.K2[r][2] * k1[2] + d.K2[r][3] * k1[3] +
              d.K2[r][4] * k1[4] + d.K2[r][5] * k1[5];
