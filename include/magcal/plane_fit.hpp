@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "magcal/common.hpp"
@@ -179,40 +180,74 @@ class PlaneSolver {
   void lambda_batch(const Eigen::Matrix<NormalScalar, 3, 1>* normals, Scalar* out, int count,
                     bool* valid = nullptr) const {
     using K = detail::PlaneKernel<Scalar, kBatch>;
+    using V = typename K::V;
+    using Mk = typename K::M;
+    constexpr int L = kBatch;
     constexpr int kChunk = 256;
+    // Per chunk: classify L normals at a time across lanes, sort the valid
+    // ones by branch into packed slope arrays (padded with the valid plane
+    // p = q = 0 to a multiple of L), run the kernel on contiguous lanes.
     int idx[3][kChunk];
-    Scalar ps[3][kChunk], qs[3][kChunk];
+    Scalar ps[3][kChunk + L], qs[3][kChunk + L];
     for (int c0 = 0; c0 < count; c0 += kChunk) {
       const int m = count - c0 < kChunk ? count - c0 : kChunk;
       int cnt[3] = {0, 0, 0};
-      for (int i = 0; i < m; ++i) {
-        const auto& n = normals[c0 + i];
-        Scalar p = 0, q = 0;
-        const int br = K::classify(static_cast<Scalar>(n[0]), static_cast<Scalar>(n[1]),
-                                   static_cast<Scalar>(n[2]), p, q);
-        if (br < 0) {
-          out[c0 + i] = std::numeric_limits<Scalar>::quiet_NaN();
-          if (valid) valid[c0 + i] = false;
-          continue;
+      for (int s = 0; s < m; s += L) {
+        const int g = m - s < L ? m - s : L;
+        // Unused tail lanes get the valid normal (0, 0, 1).
+        V nx = K::P::bc(Scalar(0)), ny = K::P::bc(Scalar(0)), nz = K::P::bc(Scalar(1)), p, q;
+        for (int l = 0; l < g; ++l) {
+          const auto& n = normals[c0 + s + l];
+          K::P::set(nx, l, static_cast<Scalar>(n[0]));
+          K::P::set(ny, l, static_cast<Scalar>(n[1]));
+          K::P::set(nz, l, static_cast<Scalar>(n[2]));
         }
-        idx[br][cnt[br]] = c0 + i;
-        ps[br][cnt[br]] = p;
-        qs[br][cnt[br]] = q;
-        ++cnt[br];
+        Mk bz, by, ok;
+        K::classify_lanes(nx, ny, nz, p, q, bz, by, ok);
+        // The branch of each lane (-1: invalid normal) as a small number
+        // in a vector of Scalar: one store, then plain loads per lane
+        // (reading mask lanes one by one is slow).
+        using PK = typename K::P;
+        const V code = PK::select(ok, PK::select(bz, PK::bc(Scalar(2)),
+                                                 PK::select(by, PK::bc(Scalar(1)), PK::bc(Scalar(0)))),
+                                  PK::bc(Scalar(-1)));
+        Scalar pa[L], qa[L], ca[L];
+        std::memcpy(pa, &p, sizeof pa);
+        std::memcpy(qa, &q, sizeof qa);
+        std::memcpy(ca, &code, sizeof ca);
+        for (int l = 0; l < g; ++l) {
+          const int br = static_cast<int>(ca[l]);
+          if (br < 0) {
+            out[c0 + s + l] = std::numeric_limits<Scalar>::quiet_NaN();
+            if (valid) valid[c0 + s + l] = false;
+            continue;
+          }
+          idx[br][cnt[br]] = c0 + s + l;
+          ps[br][cnt[br]] = pa[l];
+          qs[br][cnt[br]] = qa[l];
+          ++cnt[br];
+        }
       }
-      for (int br = 0; br < 3; ++br)
-        for (int s = 0; s < cnt[br]; s += kBatch) {
-          const int g = cnt[br] - s < kBatch ? cnt[br] - s : kBatch;
-          // Unused tail lanes get a valid plane (p = q = 0); lanes never mix.
-          typename K::V p = K::P::bc(Scalar(0)), q = K::P::bc(Scalar(0));
-          for (int l = 0; l < g; ++l) K::P::set(p, l, ps[br][s + l]), K::P::set(q, l, qs[br][s + l]);
-          typename K::M ok{};
-          const typename K::V lam = K::run(kd_, br, p, q, valid ? &ok : nullptr);
-          for (int l = 0; l < g; ++l) {
-            out[idx[br][s + l]] = K::P::get(lam, l);
-            if (valid) valid[idx[br][s + l]] = K::P::get(ok, l);
+      for (int br = 0; br < 3; ++br) {
+        for (int l = 0; l < L; ++l) ps[br][cnt[br] + l] = qs[br][cnt[br] + l] = Scalar(0);
+        for (int s = 0; s < cnt[br]; s += L) {
+          const int g = cnt[br] - s < L ? cnt[br] - s : L;
+          V p, q;
+          std::memcpy(&p, &ps[br][s], sizeof p);
+          std::memcpy(&q, &qs[br][s], sizeof q);
+          Mk okv{};
+          const V lam = K::run(kd_, br, p, q, valid ? &okv : nullptr);
+          Scalar la[L];
+          std::memcpy(la, &lam, sizeof la);
+          for (int l = 0; l < g; ++l) out[idx[br][s + l]] = la[l];
+          if (valid) {
+            const V okf = K::P::select(okv, K::P::bc(Scalar(1)), K::P::bc(Scalar(0)));
+            Scalar va[L];
+            std::memcpy(va, &okf, sizeof va);
+            for (int l = 0; l < g; ++l) valid[idx[br][s + l]] = va[l] != Scalar(0);
           }
         }
+      }
     }
   }
 

@@ -66,6 +66,22 @@ struct PlaneKernel {
     return br;
   }
 
+  /// classify() for L normals at once, lane-wise with the same numbers:
+  /// bz / by mark the z- and y-branches (neither: x), ok the valid normals
+  /// (p and q of the other lanes are meaningless).
+  static MAGCAL_ALWAYS_INLINE void classify_lanes(V nx, V ny, V nz, V& p, V& q, M& bz, M& by,
+                                                  M& ok) {
+    const V ax = P::abs(nx), ay = P::abs(ny), az = P::abs(nz);
+    bz = P::land(az >= ax, az >= ay);
+    by = P::land(P::lnot(bz), ay >= ax);
+    const V ne = P::select(bz, nz, P::select(by, ny, nx));
+    const V nu = P::select(P::lor(bz, by), nx, ny);
+    const V nv = P::select(bz, ny, nz);
+    ok = P::land(ne != P::bc(Scalar(0)), P::land(P::finite(nx), P::land(P::finite(ny), P::finite(nz))));
+    p = -nu / ne;
+    q = -nv / ne;
+  }
+
   /// The plane's reduction: in the permuted (z-branch) index order k1 =
   /// (a, b, c, d, e, f), w = (a, b, d) and z = (c, e, f) are the coordinates
   /// split by the constraint, (a, b, d) = w + Nw z; zz = L D L^T is the
