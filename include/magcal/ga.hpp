@@ -39,7 +39,7 @@ struct GaSettings {
   std::uint64_t seed = 0;
   /// Threads evaluating the population: 1 (default) serial, 0 all available
   /// (OpenMP), n that many. Results are identical for every value. A paper-
-  /// size generation (600 planes) is ~40 us of work, so fork/join overhead
+  /// size generation (600 planes) is ~25 us of work, so fork/join overhead
   /// eats most of the gain on small machines, and spinning OpenMP threads
   /// are costly when the cores are shared: parallelism is opt-in.
   int threads = 1;
