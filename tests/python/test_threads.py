@@ -61,7 +61,7 @@ def test_the_gil_is_released_during_a_fit(wagonwheel):
         time.sleep(0.25)  # sleep releases the GIL: the counter's free-running rate
         rate = (ticks[0] - k0) / (time.perf_counter() - t0)
         k0, t0 = ticks[0], time.perf_counter()
-        magcal.fit(wagonwheel, "ga", population=600, generations=2000, threads=1)
+        magcal.fit(wagonwheel, "ga", population=600, generations=10000, threads=1)  # ~0.8 s
         elapsed, during = time.perf_counter() - t0, ticks[0] - k0
     finally:
         stop.set()
