@@ -135,9 +135,21 @@ class ScatterAccumulator {
         }
         Mb.col(c++) = design_vector<Scalar>(Vector3<Scalar>((x - origin_) * prescale_));
       }
-      // Unused columns are zero: they add exact zeros.
-      for (int z = c; z < kBlock; ++z) Mb.col(z).setZero();
-      S_.noalias() += Mb * Mb.transpose();
+      // Unused columns are zero: they add exact zeros. A short last block
+      // (e.g. 100 samples: 3 full blocks and 3 left) goes through a fixed
+      // 8- or 16-column product instead of the full 32 (fixed sizes: no heap).
+      if (c <= kBlock / 4) {
+        for (int z = c; z < kBlock / 4; ++z) Mb.col(z).setZero();
+        const auto B = Mb.template leftCols<kBlock / 4>();
+        S_.noalias() += B * B.transpose();
+      } else if (c <= kBlock / 2) {
+        for (int z = c; z < kBlock / 2; ++z) Mb.col(z).setZero();
+        const auto B = Mb.template leftCols<kBlock / 2>();
+        S_.noalias() += B * B.transpose();
+      } else {
+        for (int z = c; z < kBlock; ++z) Mb.col(z).setZero();
+        S_.noalias() += Mb * Mb.transpose();
+      }
       n_ += c;
     }
   }
