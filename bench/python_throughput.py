@@ -98,7 +98,12 @@ def cxx_bench(path: str, min_time: float) -> Dict[str, float]:
         check=True, capture_output=True, text=True).stdout
     res = {}
     for b in json.loads(out)["benchmarks"]:
-        res[b["name"]] = 1e9 / float(b["items_per_second"])
+        # "BM_FastOne<double>", or with suffixes such as "/real_time/threads:1":
+        # keep the one-thread figure under the bare name.
+        name = b["name"]
+        base = name.split("/")[0]
+        if name == base or name.endswith("threads:1"):
+            res[base] = 1e9 / float(b["items_per_second"])
     return res
 
 
