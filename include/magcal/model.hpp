@@ -119,6 +119,12 @@ Result<Calibration<Scalar>> ellipsoid_to_calibration(const Vector10<Scalar>& k_i
   c.G = (L.transpose() * (field / std::sqrt(r2))).template triangularView<Eigen::Upper>();
   c.b = b;
   c.field = field;
+  // field / radius can overflow (a radius near the type's underflow, a huge
+  // field; found by the fuzzer in float): say so instead of returning inf.
+  if (!c.G.allFinite() || !c.b.allFinite())
+    return make_error(ErrorCode::numerical_range,
+                      "G = field / radius overflows this floating-point type; use double, or "
+                      "rescale the samples or the field");
   return c;
 }
 
