@@ -47,8 +47,8 @@ magcal::Error plane_lambda_rows(const RowsMap<T>& X, const RowsMap<double>& norm
   // The batched kernel (PlaneSolver::lambda_batch: planes grouped by branch,
   // kBatch lanes at a time) on blocks of kBlock planes. lambda_batch reads
   // packed Vector3d; the normals (the Eigen::Map `normals`, any strides) are
-  // copied block by block into a stack buffer (24 KiB, a few ns per plane
-  // against ~180 ns for the kernel).
+  // copied block by block into a stack buffer (24 KiB; 1-2 ns per plane,
+  // a visible share of the 15-45 ns kernel: docs/benchmarks.md, Python).
   constexpr Eigen::Index kBlock = 1024;
   using N3 = Eigen::Matrix<double, 3, 1>;
   N3 buf[kBlock];
