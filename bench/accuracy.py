@@ -364,105 +364,154 @@ class Summary:
     checks: List[Tuple[str, bool, str]] = dc_field(default_factory=list)
 
 
+def rms_pool(rows: Sequence[Dict]) -> float:
+    """RMS heading error over the test attitudes of all successful runs (each
+    run's heading_rms is the RMS over the same attitude grid)."""
+    v = [r["heading_rms"] ** 2 for r in rows if "heading_rms" in r]
+    return math.sqrt(sum(v) / len(v)) if v else math.nan
+
+
+def geo_mean(v: Sequence[float]) -> float:
+    v = [x for x in v if math.isfinite(x) and x > 0]
+    return math.exp(sum(math.log(x) for x in v) / len(v)) if v else math.nan
+
+
+def ratio_ci(a: Dict[int, float], b: Dict[int, float], reps: int = 2000) -> Tuple[float, float]:
+    """95 % paired bootstrap interval (over seeds) of rms(a) / rms(b), with
+    a, b = {seed: run heading RMS} on the seeds where both succeeded."""
+    seeds = sorted(set(a) & set(b))
+    if len(seeds) < 2:
+        return math.nan, math.nan
+    x = np.array([a[k] for k in seeds]) ** 2
+    y = np.array([b[k] for k in seeds]) ** 2
+    rng = np.random.default_rng(12345)
+    idx = rng.integers(0, len(seeds), size=(reps, len(seeds)))
+    r = np.sqrt(x[idx].mean(axis=1) / y[idx].mean(axis=1))
+    lo, hi = np.percentile(r, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
 def summarise(syn: List[Dict], real: List[Dict], labels: Sequence[str], meta: str) -> Summary:
     S = Summary()
     out = S.lines
     cases = [c for c in CASES if any(r["case"] == c.name for r in syn)]
     out.append(meta)
     out.append("")
-    out.append("### Synthetic data: per case (median over noise x N x seeds)")
+
+    def configs(rows: Sequence[Dict]) -> List[Tuple[float, int, List[Dict]]]:
+        got = []
+        for noise in sorted({r["noise"] for r in rows}):
+            for n in sorted({r["n"] for r in rows}):
+                cfg = [r for r in rows if r["noise"] == noise and r["n"] == n]
+                if cfg:
+                    got.append((noise, n, cfg))
+        return got
+
+    # Per configuration: the RMS heading error over attitudes and seeds.
+    per_cfg: Dict[str, List[Dict[str, float]]] = {}
+    for c in cases:
+        rows = [r for r in syn if r["case"] == c.name]
+        per_cfg[c.name] = [
+            {m: rms_pool([r for r in cfg if r["method"] == m]) for m in labels} for _, _, cfg in configs(rows)
+        ]
+    out.append("### Synthetic data: per case")
     out.append("")
-    out.append("`heading` is the RMS heading error over the case's test attitudes (a failed run counts as infinite),")
-    out.append("`max`, `bias` = |b - b_true| / field and `shape` = |G^T G - H|_F / |H|_F are medians over the successful")
-    out.append("runs; `fails` = runs without a calibration (the core refused); `ms` = median wall time of one `magcal.fit`.")
+    out.append("`heading` is the case's RMS heading error: per configuration (noise, N) the RMS over the test")
+    out.append("attitudes of all seeds, then the geometric mean over the configurations; `median` is the median")
+    out.append("over all runs of a run's RMS (a failed run counts as infinite). `max`, `bias` = |b - b_true| / field")
+    out.append("and `shape` = |G^T G - H|_F / |H|_F are medians over the successful runs; `fails` = runs without a")
+    out.append("calibration (the core refused), left out of `heading`; `ms` = median wall time of one `magcal.fit`.")
     out.append("")
-    out.append("| case (test tilt) | method | heading deg | max deg | bias | shape | fails | ms |")
-    out.append("|---|---|---:|---:|---:|---:|---:|---:|")
+    out.append("| case (test tilt) | method | heading deg | median deg | max deg | bias | shape | fails | ms |")
+    out.append("|---|---|---:|---:|---:|---:|---:|---:|---:|")
+    case_heading: Dict[str, Dict[str, float]] = {}
     for c in cases:
         rows = [r for r in syn if r["case"] == c.name]
         nrun = len({(r["noise"], r["n"], r["seed"]) for r in rows})
-        best = min(med([r.get("heading_rms", math.inf) for r in rows if r["method"] == m]) for m in labels)
+        gm = {m: geo_mean([v[m] for v in per_cfg[c.name]]) for m in labels}
+        case_heading[c.name] = gm
+        best = min(v for v in gm.values() if math.isfinite(v))
         for m in labels:
             rr = [r for r in rows if r["method"] == m]
             ok = [r for r in rr if "heading_rms" in r]
-            h = med([r.get("heading_rms", math.inf) for r in rr])
             name = f"**{m}**" if m == "auto" else m
-            hs = fmt(h)
-            if math.isfinite(h) and h == best:
+            hs = fmt(gm[m])
+            if math.isfinite(gm[m]) and gm[m] == best:
                 hs = f"**{hs}**"
             out.append(
-                f"| {c.name} (+-{c.test_tilt:.0f}) | {name} | {hs} | {fmt(med([r['heading_max'] for r in ok]))} | "
+                f"| {c.name} (+-{c.test_tilt:.0f}) | {name} | {hs} | {fmt(med([r.get('heading_rms', math.inf) for r in rr]))} | "
+                f"{fmt(med([r['heading_max'] for r in ok]))} | "
                 f"{fmt(med([r['bias'] for r in ok]), 2)} | {fmt(med([r['shape'] for r in ok]), 2)} | "
                 f"{len(rr) - len(ok)}/{nrun} | {fmt(1e3 * med([r['time'] for r in rr]), 2)} |"
             )
-    # Per configuration: heading RMS median over seeds.
     out.append("")
-    out.append("### Synthetic data: heading RMS (deg) per configuration (median over seeds)")
+    out.append("### Synthetic data: heading RMS (deg) per configuration")
     out.append("")
-    out.append("A failed run counts as an infinite error in the median (shown `-` when most runs failed).")
+    out.append("RMS over the test attitudes of all seeds. `*`: some runs failed, RMS over the others; `-`: most")
+    out.append("runs failed. `auto / best`: auto over the lowest of the other methods, with a 95 % paired")
+    out.append("bootstrap interval over seeds; `median`: the same ratio of medians over seeds.")
     out.append("")
-    out.append("| case | noise | N | " + " | ".join(labels) + " | auto / best |")
-    out.append("|---|---:|---:|" + "---:|" * len(labels) + "---:|")
-    worst_ratio = {}
+    out.append("| case | noise | N | " + " | ".join(labels) + " | auto / best | 95 % interval | median |")
+    out.append("|---|---:|---:|" + "---:|" * len(labels) + "---:|---:|---:|")
+    worst_ratio: Dict[str, float] = {}
+    median_ok: Dict[str, Tuple[int, int]] = {}
     for c in cases:
         rows = [r for r in syn if r["case"] == c.name]
-        for noise in sorted({r["noise"] for r in rows}):
-            for n in sorted({r["n"] for r in rows}):
-                cfg = [r for r in rows if r["noise"] == noise and r["n"] == n]
-                if not cfg:
-                    continue
-                vals = {}
-                for m in labels:
-                    v = [r.get("heading_rms", math.inf) for r in cfg if r["method"] == m]
-                    vals[m] = med(v) if v else math.nan
-                finite = [v for v in vals.values() if math.isfinite(v)]
-                best = min(finite) if finite else math.nan
-                ratio = vals.get("auto", math.nan) / best if best and math.isfinite(best) else math.nan
-                key = c.name
-                worst_ratio[key] = max(worst_ratio.get(key, 0.0), ratio if math.isfinite(ratio) else math.inf)
-                cells = []
-                for m in labels:
-                    s = fmt(vals[m])
-                    if math.isfinite(vals[m]) and vals[m] == best:
-                        s = f"**{s}**"
-                    cells.append(s)
-                out.append(f"| {c.name} | {100 * noise:g} % | {n} | " + " | ".join(cells) + f" | {fmt(ratio)} |")
+        for (noise, n, cfg), vals in zip(configs(rows), per_cfg[c.name]):
+            others = {m: v for m, v in vals.items() if m != "auto" and math.isfinite(v)}
+            bm = min(others, key=lambda m: others[m]) if others else None
+            ratio = vals["auto"] / others[bm] if bm else math.nan
+            worst_ratio[c.name] = max(worst_ratio.get(c.name, 0.0), ratio if math.isfinite(ratio) else math.inf)
+            by_seed = {
+                m: {r["seed"]: r["heading_rms"] for r in cfg if r["method"] == m and "heading_rms" in r} for m in labels
+            }
+            lo, hi = ratio_ci(by_seed["auto"], by_seed[bm]) if bm else (math.nan, math.nan)
+            meds = {m: med([r.get("heading_rms", math.inf) for r in cfg if r["method"] == m]) for m in labels}
+            mo = min(v for m, v in meds.items() if m != "auto")
+            mratio = meds["auto"] / mo if mo > 0 else math.nan
+            k, t = median_ok.get(c.name, (0, 0))
+            median_ok[c.name] = (k + (mratio <= 1.02), t + 1)
+            best = min([vals["auto"]] + list(others.values()))
+            cells = []
+            for m in labels:
+                mr = [r for r in cfg if r["method"] == m]
+                nfail = sum("heading_rms" not in r for r in mr)
+                sv = "-" if nfail * 2 > len(mr) else fmt(vals[m]) + ("*" if nfail else "")
+                if sv != "-" and vals[m] == best:
+                    sv = f"**{sv}**"
+                cells.append(sv)
+            out.append(
+                f"| {c.name} | {100 * noise:g} % | {n} | " + " | ".join(cells)
+                + f" | {fmt(ratio, 3)} | {fmt(lo, 3)}-{fmt(hi, 3)} | {fmt(mratio, 3)} |"
+            )
     for c in cases:
-        rows = [r for r in syn if r["case"] == c.name]
-        per = {m: med([r.get("heading_rms", math.inf) for r in rows if r["method"] == m]) for m in labels}
-        bm = min(per, key=lambda m: per[m])
-        ratio = per["auto"] / per[bm] if per[bm] > 0 else math.nan
+        gm = case_heading[c.name]
+        bo = min(v for m, v in gm.items() if m != "auto" and math.isfinite(v))
+        ratio = gm["auto"] / bo
         S.checks.append(
-            (f"{c.name}: auto's median heading error the lowest within 2 %", ratio <= 1.02,
-             f"auto {fmt(per['auto'])} deg, best other {fmt(min(v for m, v in per.items() if m != 'auto'))} deg")
+            (f"{c.name}: auto's heading error the lowest within 2 %", ratio <= 1.02,
+             f"auto {fmt(gm['auto'])} deg, best other {fmt(bo)} deg (ratio {fmt(ratio, 3)})")
         )
         r = worst_ratio.get(c.name, math.nan)
+        k, t = median_ok.get(c.name, (0, 0))
         S.checks.append(
-            (f"{c.name}: ... in every configuration (noise, N; median over seeds)", r <= 1.02, f"worst auto / best {fmt(r, 3)}")
+            (f"{c.name}: ... in every configuration (noise, N)", r <= 1.02,
+             f"worst auto / best {fmt(r, 3)}; with medians over seeds instead: {k}/{t} within 2 %")
         )
-    # Scale-free GA vs paper GA on partial coverage (per configuration medians).
+    # Scale-free GA vs paper GA on partial coverage.
     for c in cases:
         if not c.partial:
             continue
-        rows = [r for r in syn if r["case"] == c.name]
-        wins, total, worst = 0, 0, 0.0
-        for noise in sorted({r["noise"] for r in rows}):
-            for n in sorted({r["n"] for r in rows}):
-                cfg = [r for r in rows if r["noise"] == noise and r["n"] == n]
-                a = med([r.get("heading_rms", math.inf) for r in cfg if r["method"] == "ga-scale-free"])
-                p = med([r.get("heading_rms", math.inf) for r in cfg if r["method"] == "ga"])
-                if not cfg:
-                    continue
-                total += 1
-                wins += a < p
-                worst = max(worst, a / p if p > 0 else math.inf)
-        a = med([r.get("heading_rms", math.inf) for r in rows if r["method"] == "ga-scale-free"])
-        p = med([r.get("heading_rms", math.inf) for r in rows if r["method"] == "ga"])
+        vals = per_cfg[c.name]
+        wins = sum(v["ga-scale-free"] < v["ga"] for v in vals)
+        worst = max(v["ga-scale-free"] / v["ga"] for v in vals)
+        a, p = case_heading[c.name]["ga-scale-free"], case_heading[c.name]["ga"]
         S.checks.append(
-            (f"{c.name}: ga-scale-free's median heading error below ga's", a < p, f"{fmt(a)} vs {fmt(p)} deg")
+            (f"{c.name}: ga-scale-free's heading error below ga's", a < p, f"{fmt(a)} vs {fmt(p)} deg")
         )
         S.checks.append(
-            (f"{c.name}: ... in every configuration", wins == total, f"{wins}/{total} configurations, worst ratio {fmt(worst, 3)}")
+            (f"{c.name}: ... in every configuration", wins == len(vals),
+             f"{wins}/{len(vals)} configurations, worst ratio {fmt(worst, 3)}")
         )
     if real:
         sets = list(dict.fromkeys(r["set"] for r in real))
@@ -560,14 +609,14 @@ def plots(syn: List[Dict], real: List[Dict], labels: Sequence[str], outdir: Path
             for m in labels:
                 if m in ("minmax", "sphere"):
                     continue
-                y = [med([r.get("heading_rms", np.inf) for r in rows if r["method"] == m and r["n"] == n and r["noise"] == nz]) for n in ns]
+                y = [rms_pool([r for r in rows if r["method"] == m and r["n"] == n and r["noise"] == nz]) for n in ns]
                 ax.plot(ns, np.clip(y, 1e-3, 1e3), marker="o", lw=2.5 if m == "auto" else 1, label=m)
             ax.set_xscale("log")
             ax.set_yscale("log")
             ax.set_title(f"{c.title}, {100 * nz:g} % noise", fontsize=8)
             ax.set_xlabel("N")
             ax.grid(True, alpha=0.3)
-        axes[0].set_ylabel("heading RMS (deg), median over seeds")
+        axes[0].set_ylabel("heading RMS (deg) over attitudes and seeds")
         axes[-1].legend(fontsize=6)
         fig.tight_layout()
         p = outdir / "accuracy_vs_n.png"
@@ -631,7 +680,7 @@ def write_markdown(path: Path, body: str) -> None:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="smoke run: one seed, N = 200, 1 %% noise, two real sets")
-    ap.add_argument("--seeds", type=int, default=None, help="seeds per configuration (default 10, quick 1)")
+    ap.add_argument("--seeds", type=int, default=None, help="seeds per configuration (default 100, quick 1)")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--cases", default=None, help="comma-separated subset of " + ",".join(c.name for c in CASES))
     ap.add_argument("--data", default=None, help="the shared data folder (default: found next to the repository)")
@@ -643,7 +692,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     import magcal
 
-    seeds = a.seeds if a.seeds is not None else (1 if a.quick else 10)
+    seeds = a.seeds if a.seeds is not None else (1 if a.quick else 100)
     noises = (0.01,) if a.quick else (0.005, 0.01, 0.02)
     sizes = (200,) if a.quick else (200, 1000, 5000)
     cases = CASES

@@ -137,6 +137,23 @@ void BM_Fit(benchmark::State& st) {
   st.SetLabel(std::string(name) + " N=" + std::to_string(n));
 }
 
+// auto with and without the orthogonal polish (AutoSettings::orthogonal_polish):
+// its cost as a ratio within this binary.
+void BM_AutoPolish(benchmark::State& st) {
+  const bool polish = st.range(0) != 0;
+  const int n = static_cast<int>(st.range(1));
+  const Eigen::MatrixXd X = magcal_bench::tumble(n);
+  magcal::AutoSettings set;
+  set.orthogonal_polish = polish;
+  for (auto _ : st) {
+    const auto r = magcal::run_auto<double>(X, set);
+    if (!r.ok() || r->polished != polish) st.SkipWithError("auto failed or polish not as asked");
+    benchmark::DoNotOptimize(r);
+  }
+  st.SetItemsProcessed(st.iterations() * n);
+  st.SetLabel(std::string(polish ? "polished" : "sampson only") + " N=" + std::to_string(n));
+}
+
 }  // namespace
 
 // Each on 1 and 2 threads (this machine's cores; items/s over wall time).
@@ -155,5 +172,8 @@ BENCHMARK(BM_Accumulate)
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Fit)
     ->ArgsProduct({{0, 1, 2, 3, 4, 5, 6}, {200, 1000, 5000, 100000}})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_AutoPolish)
+    ->ArgsProduct({{0, 1}, {200, 1000, 5000, 100000}})
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

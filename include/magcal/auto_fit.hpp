@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <utility>
@@ -42,6 +43,21 @@ struct AutoSettings {
   /// 0 turns the switch off. Only reachable with refuse_planar off, or when
   /// ALS gives no noise estimate (the refinement's is used then).
   double single_ellipse_thickness = 1.5;
+  /// Polish the chosen Sampson refinement by refining it again on the exact
+  /// orthogonal distance (RefineDistance::orthogonal): maximum likelihood for
+  /// isotropic sensor noise, without the Sampson fit's O(sigma^2) shape bias
+  /// (docs/methods.md, "auto"). Only where the samples determine the minimum:
+  /// at least two starts refined, all to the same point within
+  /// `polish_agreement`. On thin data, where the starts part, the cost is flat
+  /// along the undetermined directions and the polish would move along them.
+  /// Ignored when `refine.distance` is already orthogonal (every start is then
+  /// refined on it).
+  bool orthogonal_polish = true;
+  /// Largest difference between the refinements, relative to the radius (b /
+  /// radius, G radius / field), for which they count as one minimum. Measured
+  /// (docs/methods.md): <= 1e-5 wherever the data determine the fit, mostly
+  /// 1e-3 - 1 on a vehicle that tilts +-5 deg.
+  double polish_agreement = 1e-4;
 };
 
 /// Which calibration run_auto reported (AutoFit::model).
@@ -89,6 +105,10 @@ struct AutoFit {
   /// Out-of-plane RMS spread of the samples (cloud_shape), input units.
   Scalar thickness = 0;
   const char* start = "";           ///< the start the chosen refinement came from
+  /// `refined` is the orthogonal-distance polish of the chosen Sampson
+  /// refinement (AutoSettings::orthogonal_polish); its cost and sigma2 are then
+  /// orthogonal distances.
+  bool polished = false;
   /// Which calibration `report` holds, and why (a sentence, never null).
   AutoModel model = AutoModel::refined;
   const char* model_reason = "";
@@ -107,6 +127,10 @@ struct AutoFit {
 ///     the smallest, keep the one with the most isotropic G (on well-covered
 ///     data all starts reach the same minimum; on thin data the cost is flat
 ///     along the undetermined directions and this picks the simplest fit);
+///     then, if at least two starts were refined and all reached the same
+///     point (`polish_agreement`), polish it on the exact orthogonal distance
+///     (`orthogonal_polish`), the maximum-likelihood fit for isotropic noise,
+///     which removes the Sampson fit's O(sigma^2) shape bias;
 ///  3. if no refinement succeeds, fall back to the best algebraic fit, then to
 ///     the sphere fit;
 ///  4. if the samples are thinner off their plane than
@@ -197,6 +221,37 @@ Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const Auto
     out.refined = refined[pick];
     out.has_refined = true;
     out.start = names[pick];
+    // Do the refinements agree (one minimum, determined by the samples)?
+    int n_ok = 0;
+    Scalar spread = 0;
+    {
+      const Calibration<Scalar>& ref = refined[best].calibration;
+      const Scalar radius = field / std::cbrt(std::abs(ref.G(0, 0) * ref.G(1, 1) * ref.G(2, 2)));
+      for (int i = 0; i < 3; ++i) {
+        if (!ok[i]) continue;
+        ++n_ok;
+        for (int k = i + 1; k < 3; ++k) {
+          if (!ok[k]) continue;
+          const Calibration<Scalar>& a = refined[i].calibration;
+          const Calibration<Scalar>& c = refined[k].calibration;
+          const Scalar db = (a.b - c.b).cwiseAbs().maxCoeff() / radius;
+          const Scalar dG = (a.G - c.G).cwiseAbs().maxCoeff() * radius / field;
+          spread = std::max(spread, std::max(db, dG));
+        }
+      }
+    }
+    const bool agree = n_ok >= 2 && spread <= static_cast<Scalar>(set.polish_agreement);
+    if (set.orthogonal_polish && agree && set.refine.distance != RefineDistance::orthogonal) {
+      // The Sampson minimum is within O(sigma^2) of the orthogonal one: a
+      // few passes. A failed polish keeps the Sampson refinement.
+      RefineSettings ortho = set.refine;
+      ortho.distance = RefineDistance::orthogonal;
+      const auto r = refine(X, out.refined.calibration, ortho);
+      if (r) {
+        out.refined = r.value();
+        out.polished = true;
+      }
+    }
   }
   // The noise level the thickness is compared with: the ALS estimate, else
   // the refinement's (as diagnose() does).
@@ -220,7 +275,11 @@ Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const Auto
   } else if (out.has_refined) {
     out.report = detail::method_report(out.refined.calibration, out.refined.n);
     out.model = AutoModel::refined;
-    out.model_reason = "the geometric refinement (Sampson distance) of the start named in start";
+    out.model_reason =
+        out.polished
+            ? "the geometric refinement of the start named in start (Sampson distance, then "
+              "polished on the orthogonal distance)"
+            : "the geometric refinement of the start named in start";
   } else if (out.has_als || out.has_li_griffiths) {
     out.report = detail::method_report(out.has_als ? out.als : out.li_griffiths, cs->n);
     out.start = out.has_als ? "als (unrefined)" : "li-griffiths (unrefined)";

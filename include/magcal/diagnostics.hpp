@@ -48,7 +48,7 @@ struct DiagnosticsSettings {
   /// Above: poor coverage. Largest hard-iron difference between the
   /// algebraic fits (ALS, Li-Griffiths) and the refined fit, / mean radius.
   double max_disagreement = 0.05;
-  /// Above: poor fit. RMS Sampson distance / mean radius.
+  /// Above: poor fit. RMS geometric distance (residual_rms) / mean radius.
   double max_residual = 0.05;
   /// Below: degenerate. Out-of-plane spread of the samples (sqrt of the
   /// smallest covariance eigenvalue) over the noise level: when the samples'
@@ -77,7 +77,7 @@ struct Diagnostics {
   std::uint32_t cell_mask = 0;  ///< bit i: cell i of coverage_cell_direction(i) hit
   Vector3<Scalar> mean_direction = Vector3<Scalar>::Zero();  ///< mean calibrated unit vector
   // Fit.
-  Scalar residual_rms = 0;       ///< RMS Sampson distance of the refined fit, input units
+  Scalar residual_rms = 0;       ///< RMS distance of the refined fit (orthogonal when polished, else Sampson), input units
   Scalar residual_relative = 0;  ///< residual_rms / mean radius
   Scalar radius = 0;             ///< mean radius of the fitted ellipsoid, input units
   Scalar noise_sigma = 0;        ///< noise estimate, input units
@@ -108,7 +108,7 @@ int dominant_axis(const Vector3<Scalar>& v) {
 ///  - coverage: flatness sqrt(lambda_min / lambda_max) of the sample
 ///    covariance and its thin axis; the coverage cells hit by the calibrated
 ///    directions; the mean calibrated direction;
-///  - residual spread: RMS Sampson distance relative to the radius;
+///  - residual spread: RMS geometric distance (orthogonal or Sampson) relative to the radius;
 ///  - the condition of the problem: of the refinement's normal matrix, and
 ///    the thickness of the cloud relative to the noise (ALS estimate), as
 ///    check_not_planar (coverage.hpp);

@@ -1,5 +1,6 @@
 // magcal: geometric refinement of a calibration by Levenberg-Marquardt on
-// the Sampson distance. docs/methods.md, "refine".
+// the Sampson distance or the exact orthogonal distance. docs/methods.md,
+// "refine".
 #pragma once
 
 #include <Eigen/Cholesky>
@@ -7,7 +8,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
+#include "magcal/detail/jacobi.hpp"
 #include "magcal/detail/method_common.hpp"
 #include "magcal/fit.hpp"
 #include "magcal/model.hpp"
@@ -90,11 +93,130 @@ Scalar sampson_residual(const Vector3<Scalar>& x, const Vector9<Scalar>& theta, 
   return r;
 }
 
+namespace detail {
+
+/// The principal frame of the ellipsoid ||G (x - b)|| = 1: G^T G = V diag(lam) V^T,
+/// lam ascending. ok is false when G^T G is not positive definite.
+template <class Scalar>
+struct EllipsoidFrame {
+  Matrix3<Scalar> V = Matrix3<Scalar>::Identity();
+  Vector3<Scalar> lam = Vector3<Scalar>::Zero();
+  bool ok = false;
+};
+
+template <class Scalar>
+EllipsoidFrame<Scalar> ellipsoid_frame(const Vector9<Scalar>& theta) {
+  Matrix3<Scalar> G;
+  G << theta[3], theta[4], theta[5], 0, theta[6], theta[7], 0, 0, theta[8];
+  EllipsoidFrame<Scalar> f;
+  f.ok = jacobi_eigen<Scalar, 3>(Matrix3<Scalar>(G.transpose() * G), f.lam, &f.V) >= 0 &&
+         f.lam[0] > 0 && std::isfinite(f.lam[2]);
+  return f;
+}
+
+/// orthogonal_residual for the unit-field ellipsoid of theta with its frame.
+template <class Scalar>
+Scalar orthogonal_residual_in(const Vector3<Scalar>& x, const Vector9<Scalar>& theta,
+                              const EllipsoidFrame<Scalar>& f, Vector9<Scalar>* jac) {
+  const Vector3<Scalar> d = x - theta.template head<3>();
+  const Vector3<Scalar> z = f.V.transpose() * d;
+  const Vector3<Scalar> lz = f.lam.cwiseProduct(z);  // gradient / 2 at x, principal axes
+  const Scalar F = z.dot(lz) - 1;
+  const Scalar s2 = lz.squaredNorm();
+  const Scalar eps = Constants<Scalar>::eps();
+  // At the centre no direction is defined: the Sampson residual clamps there.
+  if (!(s2 > eps)) return sampson_residual<Scalar>(x, theta, Scalar(1), jac);
+  // Foot point p - b = V diag(1 / (1 + mu lam)) z with
+  //   phi(mu) = sum lam_i z_i^2 / (1 + mu lam_i)^2 - 1 = 0,  mu > -1 / lam_max.
+  // phi is convex and decreasing there, so Newton from the left converges
+  // monotonically; a step past the pole is halved towards it instead.
+  const Scalar lo = -Scalar(1) / f.lam[2];
+  Scalar mu = F / (2 * s2);  // one Newton step from mu = 0 (the Sampson point)
+  if (!(mu > lo)) mu = lo / 2;
+  for (int it = 0; it < 60; ++it) {
+    Scalar phi = -1, dphi = 0;
+    for (int i = 0; i < 3; ++i) {
+      const Scalar qi = Scalar(1) / (1 + mu * f.lam[i]);
+      const Scalar t = lz[i] * z[i] * qi * qi;  // lam z^2 / q^2
+      phi += t;
+      dphi -= 2 * t * f.lam[i] * qi;
+    }
+    if (!(dphi < 0)) break;
+    Scalar next = mu - phi / dphi;
+    if (!(next > lo)) next = (mu + lo) / 2;
+    const Scalar step = next - mu;
+    mu = next;
+    if (std::abs(step) <= 8 * eps * (std::abs(mu) - lo)) break;
+  }
+  Vector3<Scalar> pz = Vector3<Scalar>::Zero();  // foot point - b, principal axes
+  Vector3<Scalar> e = Vector3<Scalar>::Zero();   // x - foot point, principal axes
+  for (int i = 0; i < 3; ++i) {
+    const Scalar qi = Scalar(1) / (1 + mu * f.lam[i]);
+    pz[i] = z[i] * qi;
+    e[i] = mu * lz[i] * qi;
+  }
+  const Scalar dist = e.norm();
+  const Scalar r = mu < 0 ? -dist : dist;
+  if (!std::isfinite(r)) return sampson_residual<Scalar>(x, theta, Scalar(1), jac);
+  if (jac) {
+    // dr/dtheta = (dF/dtheta at the foot point) / |grad F at the foot point|,
+    // F = ||G (p - b)||^2 - 1 (the foot point's own motion is second order).
+    const Vector3<Scalar> pb = f.V * pz;
+    const Scalar G00 = theta[3], G01 = theta[4], G02 = theta[5], G11 = theta[6],
+                 G12 = theta[7], G22 = theta[8];
+    const Vector3<Scalar> y(G00 * pb[0] + G01 * pb[1] + G02 * pb[2], G11 * pb[1] + G12 * pb[2],
+                            G22 * pb[2]);
+    const Vector3<Scalar> g(G00 * y[0], G01 * y[0] + G11 * y[1],
+                            G02 * y[0] + G12 * y[1] + G22 * y[2]);
+    Scalar ng = g.norm();
+    if (!(ng > eps)) ng = eps;
+    const Scalar a = Scalar(1) / ng;
+    jac->template head<3>() = -a * g;
+    static const int P[6] = {0, 0, 0, 1, 1, 2}, Q[6] = {0, 1, 2, 1, 2, 2};
+    for (int m = 0; m < 6; ++m) (*jac)[3 + m] = a * y[P[m]] * pb[Q[m]];
+  }
+  return r;
+}
+
+}  // namespace detail
+
+/// Orthogonal (Euclidean) distance of a sample x to the ellipsoid
+/// ||G (x - b)|| = field, in the units of x, positive outside: the distance
+/// to the nearest point of the surface (the foot point, found by a
+/// safeguarded Newton iteration on its Lagrange multiplier in the principal
+/// frame of G^T G). Minimising its sum of squares is maximum likelihood for
+/// isotropic Gaussian sensor noise; the Sampson distance (sampson_residual)
+/// is its first-order approximation, whose minimiser keeps an O(sigma^2)
+/// bias in the shape (docs/methods.md, "refine"). With `jac`, the exact
+/// gradient with respect to theta: with p the foot point, y = G (p - b) and
+/// g = G^T y, dr/db = -g / |g| and dr/dG_pq = y_p (p - b)_q / |g|. Samples at
+/// the centre, where no foot point is defined, get the Sampson residual.
+/// Costs a 3 x 3 eigen-decomposition per call; refine() computes it once per
+/// pass.
+template <class Scalar>
+Scalar orthogonal_residual(const Vector3<Scalar>& x, const Vector9<Scalar>& theta, Scalar field,
+                           Vector9<Scalar>* jac = nullptr) {
+  Vector9<Scalar> t = theta;
+  t.template tail<6>() /= field;
+  const auto f = detail::ellipsoid_frame<Scalar>(t);
+  if (!f.ok) return std::numeric_limits<Scalar>::quiet_NaN();
+  const Scalar r = detail::orthogonal_residual_in<Scalar>(x, t, f, jac);
+  if (jac) jac->template tail<6>() /= field;
+  return r;
+}
+
+/// Which distance refine() minimises.
+enum class RefineDistance : int {
+  sampson = 0,     ///< first-order geometric distance (sampson_residual), the cheaper
+  orthogonal = 1,  ///< exact distance to the surface (orthogonal_residual)
+};
+
 /// Options of the Levenberg-Marquardt refinement (member defaults).
 struct RefineSettings {
   int max_iterations = 100;    ///< passes over the samples
   double tolerance = 1e-10;    ///< relative decrease of the cost or relative step size
   double initial_damping = 1e-4;  ///< mu_0 relative to the largest diagonal of J^T J
+  RefineDistance distance = RefineDistance::sampson;  ///< the residual minimised
 };
 
 /// What the refinement found.
@@ -104,7 +226,7 @@ struct RefineResult {
   /// J^T J at the solution in input units, parameters in
   /// calibration_parameters order (the Gauss-Newton normal matrix).
   Matrix9<Scalar> normal = Matrix9<Scalar>::Zero();
-  Scalar cost = 0;    ///< sum of squared Sampson distances, (input units)^2
+  Scalar cost = 0;    ///< sum of squared distances (RefineSettings::distance), (input units)^2
   Scalar sigma2 = 0;  ///< noise variance estimate cost / (N - 9)
   std::int64_t n = 0;
   int iterations = 0;  ///< passes over the samples
@@ -114,20 +236,31 @@ struct RefineResult {
 
 namespace detail {
 
-/// One pass: cost, J^T J and J^T r of the Sampson residuals of conditioned
-/// samples x_c = s (x - c) for conditioned parameters (field 1). Fixed-size
-/// accumulators, no heap.
+/// One pass: cost, J^T J and J^T r of the residuals (Sampson or orthogonal)
+/// of conditioned samples x_c = s (x - c) for conditioned parameters (field
+/// 1). Fixed-size accumulators, no heap. A theta whose G^T G is not positive
+/// definite gives an infinite cost (the step is rejected).
 template <class Scalar, class Derived>
-void sampson_normal_equations(const Eigen::MatrixBase<Derived>& X, const Vector3<Scalar>& c,
-                              Scalar s, const Vector9<Scalar>& theta, Scalar& cost,
-                              Matrix9<Scalar>& A, Vector9<Scalar>& g) {
+void refine_normal_equations(const Eigen::MatrixBase<Derived>& X, const Vector3<Scalar>& c,
+                             Scalar s, const Vector9<Scalar>& theta, RefineDistance distance,
+                             Scalar& cost, Matrix9<Scalar>& A, Vector9<Scalar>& g) {
   cost = 0;
   A.setZero();
   g.setZero();
+  EllipsoidFrame<Scalar> f;
+  if (distance == RefineDistance::orthogonal) {
+    f = ellipsoid_frame<Scalar>(theta);
+    if (!f.ok) {
+      cost = std::numeric_limits<Scalar>::infinity();
+      return;
+    }
+  }
   Vector9<Scalar> j = Vector9<Scalar>::Zero();
   for (Eigen::Index r = 0; r < X.rows(); ++r) {
     const Vector3<Scalar> x = (X.row(r).transpose().template cast<Scalar>() - c) * s;
-    const Scalar res = sampson_residual<Scalar>(x, theta, Scalar(1), &j);
+    const Scalar res = distance == RefineDistance::orthogonal
+                           ? orthogonal_residual_in<Scalar>(x, theta, f, &j)
+                           : sampson_residual<Scalar>(x, theta, Scalar(1), &j);
     cost += res * res;
     A.template selfadjointView<Eigen::Upper>().rankUpdate(j);
     g += res * j;
@@ -139,8 +272,9 @@ void sampson_normal_equations(const Eigen::MatrixBase<Derived>& X, const Vector3
 
 /// Levenberg-Marquardt (Marquardt's diagonal scaling, Nielsen's damping
 /// update) over theta = (b, upper-triangular G), 9 parameters, minimising the
-/// sum of squared Sampson distances (sampson_residual) in raw sensor units,
-/// started from any calibration (e.g. an algebraic fit). The samples are
+/// sum of squared Sampson distances (sampson_residual; the default) or
+/// orthogonal distances (orthogonal_residual; RefineSettings::distance) in
+/// raw sensor units, started from any calibration (e.g. an algebraic fit). The samples are
 /// conditioned internally (centred on the start's b, scaled by a power of two
 /// to a unit radius) so that float works as well as double; every pass
 /// accumulates fixed-size 9x9 normal equations, with no heap allocation per
@@ -158,6 +292,9 @@ Result<RefineResult<Scalar>> refine(const Eigen::MatrixBase<Derived>& X,
   if (set.max_iterations < 1 || !(set.tolerance > 0) || !(set.initial_damping > 0))
     return make_error(ErrorCode::invalid_argument,
                       "max_iterations, tolerance and initial_damping must be positive");
+  if (set.distance != RefineDistance::sampson && set.distance != RefineDistance::orthogonal)
+    return make_error(ErrorCode::invalid_argument,
+                      "RefineSettings::distance must be sampson or orthogonal");
   Vector9<Scalar> t0 = calibration_parameters(start);
   const Scalar det = t0[3] * t0[6] * t0[8];
   if (!(std::abs(det) > 0) || !std::isfinite(det))
@@ -180,10 +317,10 @@ Result<RefineResult<Scalar>> refine(const Eigen::MatrixBase<Derived>& X,
   Scalar cost = 0;
   Matrix9<Scalar> A = Matrix9<Scalar>::Zero();
   Vector9<Scalar> g = Vector9<Scalar>::Zero();
-  detail::sampson_normal_equations<Scalar>(X, c, s, th, cost, A, g);
+  detail::refine_normal_equations<Scalar>(X, c, s, th, set.distance, cost, A, g);
   int passes = 1;
   if (!std::isfinite(cost))
-    return make_error(ErrorCode::numerical_range, "the Sampson cost is not finite at the start");
+    return make_error(ErrorCode::numerical_range, "the refinement's cost is not finite at the start");
   const Scalar tol = static_cast<Scalar>(set.tolerance);
   Scalar mu = static_cast<Scalar>(set.initial_damping) * A.diagonal().maxCoeff();
   Scalar nu = 2;
@@ -206,7 +343,7 @@ Result<RefineResult<Scalar>> refine(const Eigen::MatrixBase<Derived>& X,
     }
     const Vector9<Scalar> tn = th + delta;
     Scalar cn = 0;
-    detail::sampson_normal_equations<Scalar>(X, c, s, tn, cn, An, gn);
+    detail::refine_normal_equations<Scalar>(X, c, s, tn, set.distance, cn, An, gn);
     ++passes;
     // Reduction the linear model predicts for cost = sum r^2.
     const Scalar pred = delta.dot(Vector9<Scalar>(mu * D.cwiseProduct(delta) - g));

@@ -77,6 +77,8 @@ class FitReport:
     def diagnosis(self) -> dict[str, float]: ...
     @property
     def model(self) -> str: ...
+    @property
+    def polished(self) -> bool: ...
 
 def fit_plane(
     samples: npt.ArrayLike,
@@ -108,6 +110,7 @@ def fit_method(
     refine_max_iterations: int = 100,
     refine_tolerance: float = 1e-10,
     refine_initial_damping: float = 0.0001,
+    refine_distance: str = "sampson",
     refuse_planar: bool = True,
     diagnose: bool = False,
     dtype: str = "float64",

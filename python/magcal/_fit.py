@@ -229,10 +229,16 @@ def _run_ga(
 #: (MethodOptions, RefineSettings, AlsSettings; tests/python/test_methods.py
 #: checks them against the binding's defaults).
 REFINE_OPTIONS: Mapping[str, Any] = MappingProxyType(
-    {"refine_max_iterations": 100, "refine_tolerance": 1e-10, "refine_initial_damping": 1e-4}
+    {
+        "refine_max_iterations": 100,
+        "refine_tolerance": 1e-10,
+        "refine_initial_damping": 1e-4,
+        "refine_distance": "sampson",
+    }
 )
 ALS_OPTIONS: Mapping[str, Any] = MappingProxyType({"als_noise_sigma": 0.0, "als_max_evaluations": 200})
 QUALITIES = ("sampson", "norm_spread")
+REFINE_DISTANCES = ("sampson", "orthogonal")
 _BOOL_OPTIONS = ("refine", "refuse_planar", "diagnose")
 _INT_OPTIONS = ("refine_max_iterations", "als_max_evaluations")
 _FLOAT_OPTIONS = ("refine_tolerance", "refine_initial_damping", "als_noise_sigma")
@@ -265,6 +271,12 @@ def _core_kwargs(opts: Dict[str, Any]) -> Dict[str, Any]:
         if opts["quality"] not in QUALITIES:
             raise ValueError(f"option 'quality' must be 'sampson' or 'norm_spread', got {opts['quality']!r}")
         kw["quality"] = str(opts["quality"])
+    if "refine_distance" in opts:
+        if opts["refine_distance"] not in REFINE_DISTANCES:
+            raise ValueError(
+                f"option 'refine_distance' must be 'sampson' or 'orthogonal', got {opts['refine_distance']!r}"
+            )
+        kw["refine_distance"] = str(opts["refine_distance"])
     return kw
 
 
@@ -344,7 +356,7 @@ SINGLE_ELLIPSE_MODEL = "li-griffiths (single ellipse)"
 
 @_method(
     "auto",
-    "the default: ALS, Li-Griffiths and sphere starts refined geometrically (Sampson), with a coverage verdict",
+    "the default: ALS, Li-Griffiths and sphere starts refined geometrically (Sampson, then orthogonal distance), with a coverage verdict",
     {**ALS_OPTIONS, **REFINE_OPTIONS, "refuse_planar": False, "diagnose": True},
 )
 def _run_auto(
@@ -358,6 +370,7 @@ def _run_auto(
     # turntable -- the Li-Griffiths fit (docs/methods.md, "Single-plane
     # samples").
     diag["model"] = report.model
+    diag["polished"] = bool(report.polished)
     single_ellipse = report.model == SINGLE_ELLIPSE_MODEL
     if diag.get("verdict") == "degenerate" or single_ellipse:
         # Single-plane samples (refuse_planar=False): the calibration is
@@ -496,11 +509,17 @@ dtype : {{"float64", "float32"}}
     ``method="minmax"``, ``"sphere"``, ``"li-griffiths"``, ``"als"``,
     ``"ga-scale-free"`` (MethodOptions; C++ defaults)
         refine : bool, default {_COMMON["refine"]}
-            Refine the result geometrically (Sampson distance, refine.hpp).
+            Refine the result geometrically (refine.hpp).
         refine_max_iterations : int, default {REFINE_OPTIONS["refine_max_iterations"]}
         refine_tolerance : float, default {REFINE_OPTIONS["refine_tolerance"]!r}
         refine_initial_damping : float, default {REFINE_OPTIONS["refine_initial_damping"]!r}
             RefineSettings of the refinement.
+        refine_distance : {{"sampson", "orthogonal"}}, default "sampson"
+            The distance the refinement minimises: the Sampson distance or the
+            exact orthogonal distance (maximum likelihood for isotropic noise).
+            For ``"auto"``, ``"orthogonal"`` refines every start on it; by
+            default auto refines on the Sampson distance and polishes the
+            chosen fit on the orthogonal one where the starts agree.
         refuse_planar : bool, default {_COMMON["refuse_planar"]}
             Refuse samples that span a single plane (CalibrationError with
             code "degenerate") instead of an undetermined 3-D calibration.

@@ -37,6 +37,7 @@ struct FitReport {
   std::map<std::string, double> diagnosis;
   // magcal::AutoFit::model (fit_method(..., "auto") only).
   std::string model;
+  bool polished = false;
 };
 
 template <class S>
@@ -64,6 +65,7 @@ template <class S>
 FitReport to_python(const MethodFit<S>& r) {
   FitReport o = to_python(r.report);
   if (r.is_auto) o.model = magcal::auto_model_name(r.model);
+  o.polished = r.polished;
   if (!r.diagnosed) return o;
   const magcal::Diagnostics<S>& d = r.diagnostics;
   o.verdict = magcal::verdict_name(d.verdict);
@@ -167,6 +169,10 @@ refine : bool
     MethodOptions.refine: refine the result geometrically ("auto" always does).
 refine_max_iterations, refine_tolerance, refine_initial_damping
     RefineSettings of the refinement.
+refine_distance : {"sampson", "orthogonal"}
+    RefineSettings.distance: the residual the refinement minimises. For
+    "auto", "orthogonal" refines every start on it (the default refines on
+    the Sampson distance and polishes the chosen fit on the orthogonal one).
 refuse_planar : bool
     MethodOptions.refuse_planar: refuse samples spanning a single plane.
 diagnose : bool
@@ -272,6 +278,9 @@ magcal.fit() turns it into a Calibration; this class is the raw report.
                     "auto only: which calibration the pipeline reported (AutoFit::model): "
                     "refined, li-griffiths (single ellipse), algebraic (unrefined) or sphere; "
                     "empty for the other methods.")
+      .def_readonly("polished", &FitReport::polished,
+                    "auto only: the refined calibration was polished on the orthogonal distance "
+                    "(AutoFit::polished: the starts' Sampson refinements agreed).")
       .def("__repr__", [](const FitReport& r) {
         return py::str("<FitReport n_samples={} norm_spread={!r} dtype={}>")
             .format(r.n_samples, r.norm_spread, r.dtype);
@@ -377,8 +386,9 @@ CalibrationError
       [](py::handle samples, const std::string& method, std::optional<magcal::GaSettings> settings,
          double field, const std::string& path, const std::string& quality,
          double als_noise_sigma, int als_max_evaluations, bool refine, int refine_max_iterations,
-         double refine_tolerance, double refine_initial_damping, bool refuse_planar,
-         bool diagnose, const std::string& dtype) {
+         double refine_tolerance, double refine_initial_damping,
+         const std::string& refine_distance, bool refuse_planar, bool diagnose,
+         const std::string& dtype) {
         const bool f32 = parse_float32(dtype);
         magcal::Method meth = magcal::Method::automatic;
         if (!magcal::parse_method(method.c_str(), meth))
@@ -401,6 +411,14 @@ CalibrationError
         opt.refinement.max_iterations = refine_max_iterations;
         opt.refinement.tolerance = refine_tolerance;
         opt.refinement.initial_damping = refine_initial_damping;
+        if (refine_distance == "sampson") {
+          opt.refinement.distance = magcal::RefineDistance::sampson;
+        } else if (refine_distance == "orthogonal") {
+          opt.refinement.distance = magcal::RefineDistance::orthogonal;
+        } else {
+          throw py::value_error("refine_distance must be 'sampson' or 'orthogonal', got '" +
+                                refine_distance + "'");
+        }
         opt.refuse_planar = refuse_planar;
         const Rows rows(samples, "samples");
         return rows.visit([&](const auto& X) {
@@ -426,6 +444,7 @@ CalibrationError
       py::arg("refine_max_iterations") = defaults.refinement.max_iterations,
       py::arg("refine_tolerance") = defaults.refinement.tolerance,
       py::arg("refine_initial_damping") = defaults.refinement.initial_damping,
+      py::arg("refine_distance") = "sampson",
       py::arg("refuse_planar") = defaults.refuse_planar, py::arg("diagnose") = false,
       py::arg("dtype") = "float64", kFitMethodDoc);
 }

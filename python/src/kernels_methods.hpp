@@ -19,6 +19,7 @@ struct MethodFit {
   magcal::FitReport<S> report;
   bool is_auto = false;
   magcal::AutoModel model = magcal::AutoModel::refined;  ///< valid when is_auto
+  bool polished = false;  ///< AutoFit::polished, for the refined model
   bool diagnosed = false;
   magcal::Diagnostics<S> diagnostics;
 };

@@ -18,6 +18,7 @@ magcal::Result<MethodFit<S>> fit_method_rows(const RowsMap<T>& X, magcal::Method
     out.report = a->report;
     out.is_auto = true;
     out.model = a->model;
+    out.polished = a->polished && a->model == magcal::AutoModel::refined;
     if (diagnose) {
       out.diagnostics = magcal::diagnose(X, a.value());
       out.diagnosed = true;

@@ -2,8 +2,9 @@
 // replaced by counting versions (this executable only), and run_ga must
 // allocate exactly as often for 2 generations as for 40, serial and with
 // two threads, with the paper's fitness on a PlaneSolver. A generation that
-// allocated even once would make the counts differ. Plain main (no Catch2):
-// Catch2 itself allocates.
+// allocated even once would make the counts differ. The geometric
+// refinement (Sampson and orthogonal distance) must not allocate at all.
+// Plain main (no Catch2): Catch2 itself allocates.
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
@@ -104,5 +105,25 @@ int main() {
   set.threads = 1;
   check(allocations(Allocating{}, set, 2) != allocations(Allocating{}, set, 40),
         "an allocating fitness is detected");
+  // The refinement on a fixed-size view of the samples: no allocation at all.
+  {
+    magcal::Calibration<double> start;
+    start.G = Eigen::Vector3d(1 / 1.25, 1 / 0.85, 1 / 1.1).asDiagonal();
+    start.b = Eigen::Vector3d(0.25, -0.05, 0.15);
+    for (const auto d : {magcal::RefineDistance::sampson, magcal::RefineDistance::orthogonal}) {
+      magcal::RefineSettings rs;
+      rs.distance = d;
+      const long before = g_allocs.load();
+      const auto r = magcal::refine(X, start, rs);
+      const long n = g_allocs.load() - before;
+      std::printf("refine (%s): %ld allocations, %d passes\n",
+                  d == magcal::RefineDistance::sampson ? "sampson" : "orthogonal", n,
+                  r.ok() ? r->iterations : -1);
+      check(r.ok() && (r->calibration.b - Eigen::Vector3d(0.3, -0.1, 0.2)).norm() < 1e-6,
+            "the refinement recovers the ellipsoid");
+      check(n == 0, d == magcal::RefineDistance::sampson ? "no allocation in refine (Sampson)"
+                                                         : "no allocation in refine (orthogonal)");
+    }
+  }
   return failures == 0 ? 0 : 1;
 }

@@ -1,9 +1,10 @@
-// Geometric refinement (Sampson distance, Levenberg-Marquardt) and the
-// uncertainty it predicts.
+// Geometric refinement (Sampson and orthogonal distance, Levenberg-Marquardt),
+// auto's orthogonal polish, and the uncertainty the refinement predicts.
 #include <cmath>
 #include <random>
 
 #include <magcal/als.hpp>
+#include <magcal/auto_fit.hpp>
 #include <magcal/li_griffiths.hpp>
 #include <magcal/refine.hpp>
 #include <magcal/uncertainty.hpp>
@@ -124,6 +125,141 @@ TEST_CASE("refinement works in float and with a field scale", "[methods]") {
   Calibration<double> bad = lg->calibration;
   bad.G.setZero();
   CHECK(refine(c.X, bad).code() == ErrorCode::invalid_argument);
+}
+
+TEST_CASE("orthogonal residual is the exact distance with an exact Jacobian", "[methods]") {
+  // A sphere: the distance is |x - c| - R inside and outside.
+  Calibration<double> s;
+  s.G = Eigen::Matrix3d::Identity() / 2.0;
+  s.b = Eigen::Vector3d(1, 2, 3);
+  const Vector9<double> ts = calibration_parameters(s);
+  for (const double d : {-1.5, -0.3, 0.01, 0.7, 4.0})
+    CHECK(orthogonal_residual<double>(s.b + Eigen::Vector3d(0.6, 0, 0.8) * (2 + d), ts, 1.0) ==
+          Approx(d).margin(1e-12));
+  // An ellipsoid with semi-axes 1/G_ii: on a principal axis the foot point is
+  // the vertex; elsewhere x - r n(p) lands on the surface (p the foot point).
+  Calibration<double> e;
+  e.G = Eigen::Vector3d(1 / 3.0, 1 / 2.0, 1.0).asDiagonal();
+  e.b.setZero();
+  const Vector9<double> te = calibration_parameters(e);
+  CHECK(orthogonal_residual<double>(Eigen::Vector3d(0, 2.5, 0), te, 1.0) ==
+        Approx(0.5).margin(1e-12));
+  CHECK(orthogonal_residual<double>(Eigen::Vector3d(0, 0, 0.25), te, 1.0) ==
+        Approx(-0.75).margin(1e-12));
+  // Against brute force: no surface point is nearer than |r|, and one is as near.
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> nd;
+  const auto c = make(Coverage::full, 40, 0.05, 7);
+  const Calibration<double> t = upper_truth(c);
+  const Vector9<double> th = calibration_parameters(t);
+  const Eigen::Matrix3d Gi = t.G.inverse();
+  double worst = 0;
+  for (int i = 0; i < 40; ++i) {
+    const Eigen::Vector3d x = c.X.row(i).transpose();
+    const double r = orthogonal_residual<double>(x, th, c.field);
+    double nearest = 1e300;
+    for (int k = 0; k < 20000; ++k) {
+      const Eigen::Vector3d u = Eigen::Vector3d(nd(rng), nd(rng), nd(rng)).normalized();
+      nearest = std::min(nearest, (t.b + Gi * u * c.field - x).norm());
+    }
+    CHECK(std::abs(r) <= nearest + 1e-12);
+    worst = std::max(worst, nearest - std::abs(r));
+    // Sign: positive outside.
+    CHECK((r > 0) == ((t.G * (x - t.b)).norm() > c.field));
+  }
+  CHECK(worst < 0.02 * c.field);  // the random surface points are ~0.03 apart
+  // Jacobian against central differences, with a field scale.
+  for (int trial = 0; trial < 8; ++trial) {
+    Vector9<double> tp = th;
+    for (int i = 0; i < 9; ++i) tp[i] += 0.03 * nd(rng);
+    const double field = trial % 2 ? 48.5 : 1.0;
+    tp.tail<6>() *= field / c.field;
+    const Eigen::Vector3d x = c.X.row(trial).transpose();
+    Vector9<double> J = Vector9<double>::Zero();
+    orthogonal_residual<double>(x, tp, field, &J);
+    for (int i = 0; i < 9; ++i) {
+      const double h = 1e-6 * std::max(1.0, std::abs(tp[i]));
+      Vector9<double> p = tp, m = tp;
+      p[i] += h;
+      m[i] -= h;
+      const double fd = (orthogonal_residual<double>(x, p, field) -
+                         orthogonal_residual<double>(x, m, field)) / (2 * h);
+      CHECK(J[i] == Approx(fd).epsilon(1e-5).margin(1e-8));
+    }
+  }
+}
+
+TEST_CASE("orthogonal refinement removes the Sampson fit's shape bias", "[methods]") {
+  // The Sampson minimiser keeps an O(sigma^2) bias in the shape of G^T G; at
+  // 5 % noise it is several standard errors over 100 seeds. The orthogonal
+  // fit (maximum likelihood for isotropic noise) is unbiased to that order.
+  const int seeds = 100;
+  Eigen::Matrix<double, 6, 1> mean_s = Eigen::Matrix<double, 6, 1>::Zero(), mean_o = mean_s,
+                              sq_s = mean_s;
+  RefineSettings ortho;
+  ortho.distance = RefineDistance::orthogonal;
+  auto shape = [](const Eigen::Matrix3d& H) {
+    const Eigen::Matrix3d S = H / H.trace();
+    Eigen::Matrix<double, 6, 1> v;
+    v << S(0, 0), S(0, 1), S(0, 2), S(1, 1), S(1, 2), S(2, 2);
+    return v;
+  };
+  for (int s = 0; s < seeds; ++s) {
+    const auto c = make(Coverage::full, 2000, 0.05, 500 + static_cast<std::uint64_t>(s));
+    const auto start = fit_als<double>(c.X);
+    REQUIRE(start.ok());
+    const auto rs = refine(c.X, start->calibration);
+    REQUIRE(rs.ok());
+    const auto ro = refine(c.X, rs->calibration, ortho);
+    REQUIRE(ro.ok());
+    CHECK(ro->converged);
+    const Eigen::Matrix<double, 6, 1> t = shape(c.H());
+    const Eigen::Matrix<double, 6, 1> es = shape(rs->calibration.H()) - t;
+    mean_s += es / seeds;
+    sq_s += es.cwiseProduct(es) / seeds;
+    mean_o += (shape(ro->calibration.H()) - t) / seeds;
+  }
+  const Eigen::Matrix<double, 6, 1> se =
+      ((sq_s - mean_s.cwiseProduct(mean_s)) / (seeds - 1)).cwiseSqrt();
+  INFO("Sampson bias / se: " << mean_s.cwiseQuotient(se).transpose());
+  INFO("orthogonal bias / se: " << mean_o.cwiseQuotient(se).transpose());
+  CHECK(mean_s.cwiseQuotient(se).cwiseAbs().maxCoeff() > 4);  // the data show the bias
+  CHECK(mean_o.cwiseQuotient(se).cwiseAbs().maxCoeff() < 3);
+  CHECK(mean_o.norm() < 0.5 * mean_s.norm());
+}
+
+TEST_CASE("auto polishes on the orthogonal distance only where the starts agree", "[methods]") {
+  // Full coverage: one minimum, polished; the result is the orthogonal fit.
+  const auto c = make(Coverage::full, 1000, 0.02, 9);
+  const auto a = run_auto<double>(c.X);
+  REQUIRE(a.ok());
+  CHECK(a->polished);
+  RefineSettings ortho;
+  ortho.distance = RefineDistance::orthogonal;
+  const auto ro = refine(c.X, a->report.calibration, ortho);
+  REQUIRE(ro.ok());
+  CHECK((ro->calibration.b - a->report.calibration.b).norm() < 1e-8);
+  AutoSettings off;
+  off.orthogonal_polish = false;
+  const auto s = run_auto<double>(c.X, off);
+  REQUIRE(s.ok());
+  CHECK_FALSE(s->polished);
+  CHECK((s->report.calibration.b - a->report.calibration.b).norm() > 1e-8);
+  // A vehicle that tilts +-5 deg: the starts part along the undetermined
+  // directions and the polish is skipped; the report is the Sampson choice.
+  int skipped = 0;
+  for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+    const auto v = make(Coverage::vehicle, 200, 0.005, seed, 90, 5);
+    const auto p = run_auto<double>(v.X);
+    const auto q = run_auto<double>(v.X, off);
+    REQUIRE(p.ok());
+    REQUIRE(q.ok());
+    if (p->polished) continue;
+    ++skipped;
+    CHECK(p->report.calibration.b == q->report.calibration.b);
+    CHECK(p->report.calibration.G == q->report.calibration.G);
+  }
+  CHECK(skipped >= 3);
 }
 
 TEST_CASE("heading error removes the unobservable rotation only", "[methods]") {

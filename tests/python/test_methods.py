@@ -93,12 +93,19 @@ def test_sphere_and_minmax_cannot_model_skewed_soft_iron(noisy):
 @pytest.mark.parametrize("method", ("minmax", "sphere", "li-griffiths", "als"))
 def test_refine_reaches_the_auto_calibration(noisy, method):
     X, _ = noisy
+    # auto refines on the Sampson distance, then polishes on the orthogonal one
     auto = magcal.fit(X, "auto")
-    cal = magcal.fit(X, method, refine=True)
+    assert auto.diagnostics["polished"] is True
+    cal = magcal.fit(X, method, refine=True, refine_distance="orthogonal")
     assert cal.diagnostics["refined"] is True
     # the same minimum (well within the statistical error, ~2e-4 here)
     np.testing.assert_allclose(cal.b, auto.b, atol=2e-5)
     np.testing.assert_allclose(cal.H, auto.H, rtol=1e-4, atol=2e-5)
+    # and every start reaches the same Sampson minimum
+    sampson = magcal.fit(X, method, refine=True)
+    ref = magcal.fit(X, "als", refine=True)
+    np.testing.assert_allclose(sampson.b, ref.b, atol=2e-5)
+    np.testing.assert_allclose(sampson.H, ref.H, rtol=1e-4, atol=2e-5)
 
 
 @pytest.mark.parametrize("method", NEW_METHODS)
@@ -171,6 +178,28 @@ def test_planar_samples_are_refused(method):
     with pytest.raises(magcal.CalibrationError) as e:
         magcal.fit(X, method, **opts)
     assert e.value.code == "degenerate"
+
+
+def test_refine_distance_and_polish(noisy):
+    X, truth = noisy
+    auto = magcal.fit(X, "auto")
+    assert auto.diagnostics["polished"] is True  # full coverage: the starts agree
+    # auto's polish is the orthogonal refinement of its Sampson choice; the
+    # orthogonal refinement of ALS reaches the same minimum.
+    ortho = magcal.fit(X, "als", refine=True, refine_distance="orthogonal")
+    np.testing.assert_allclose(ortho.b, auto.b, atol=1e-7 * truth.radius)
+    np.testing.assert_allclose(ortho.G, auto.G, rtol=1e-6)
+    sampson = magcal.fit(X, "als", refine=True)
+    assert np.linalg.norm(sampson.b - auto.b) > 0  # a different (biased) minimum
+    assert np.linalg.norm(sampson.b - auto.b) < 0.01 * truth.radius  # an O(sigma^2) one
+    all_ortho = magcal.fit(X, "auto", refine_distance="orthogonal")
+    assert all_ortho.diagnostics["polished"] is False  # already orthogonal
+    np.testing.assert_allclose(all_ortho.b, auto.b, atol=1e-6 * truth.radius)
+    assert magcal.fit(X, "als", refine=True).diagnostics.get("polished", False) is False
+    with pytest.raises(ValueError, match="refine_distance"):
+        magcal.fit(X, "als", refine=True, refine_distance="euclid")
+    with pytest.raises(ValueError, match="refine_distance"):
+        _core.fit_method(X, "auto", refine_distance="euclid")
 
 
 def test_error_paths(noisy):
