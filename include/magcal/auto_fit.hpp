@@ -57,7 +57,7 @@ struct AutoSettings {
   /// radius, G radius / field), for which they count as one minimum. Measured
   /// (docs/methods.md): <= 1e-5 wherever the data determine the fit, mostly
   /// 1e-3 - 1 on a vehicle that tilts +-5 deg.
-  double polish_agreement = 1e-4;
+  double polish_agreement = 1e-5;
 };
 
 /// Which calibration run_auto reported (AutoFit::model).

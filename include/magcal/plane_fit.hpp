@@ -297,15 +297,35 @@ class PlaneSolver {
   std::int64_t n_ = 0;
 };
 
+/// Largest distance of a fitted centre from the samples' mean, in units of
+/// their RMS distance from it (the conditioned units of ConditionedScatter),
+/// that solution_to_calibration accepts. A real magnetometer's centre is
+/// within a few of these (measured: the largest semi-axis at most 13 of them
+/// for every method over 40 seeds each of a 70 deg cap and of vehicles
+/// tilting +-20 and +-5 deg, docs/methods.md);
+/// the near-flat limit of the ellipsoids (a paraboloid: the best "ellipsoid"
+/// when the least-squares quadric is not one) has its centre at 1e6-1e12.
+constexpr double kMaxCentreDistance = 100;
+
 /// Converts a plane solution (conditioned units) to a calibration in the
 /// caller's units: the ellipsoid is converted where it is well conditioned,
-/// then b = c + b_c / s and G = s G_c (x_c = s (x - c)).
+/// then b = c + b_c / s and G = s G_c (x_c = s (x - c)). Refuses
+/// (ErrorCode::not_ellipsoid) an ellipsoid whose centre is farther than
+/// kMaxCentreDistance from the samples: a near-flat fit that the samples do
+/// not determine, whose calibration would map every sample to about the
+/// same direction.
 template <class Scalar>
 Result<Calibration<Scalar>> solution_to_calibration(const ConditionedScatter<Scalar>& cs,
                                                      const Vector10<Scalar>& kc,
                                                      Scalar field = Scalar(1)) {
   auto rc = ellipsoid_to_calibration<Scalar>(kc, field);
   if (!rc) return rc;
+  if (!(rc->b.norm() <= static_cast<Scalar>(kMaxCentreDistance)))
+    return make_error(ErrorCode::not_ellipsoid,
+                      "the best-fitting ellipsoid is unbounded (its centre is over 100 times the "
+                      "samples' spread away: a nearly flat fit); the samples do not determine a "
+                      "3-D calibration: tilt the sensor through more orientations, or use method "
+                      "auto");
   Calibration<Scalar> c = rc.value();
   c.b = cs.center + c.b / cs.scale;
   c.G *= cs.scale;

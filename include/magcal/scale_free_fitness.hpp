@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -10,6 +11,8 @@
 #include "magcal/fit.hpp"
 #include "magcal/fitness.hpp"
 #include "magcal/model.hpp"
+#include "magcal/detail/jacobi.hpp"
+#include "magcal/ga.hpp"
 #include "magcal/plane_fit.hpp"
 
 namespace magcal {
@@ -60,16 +63,22 @@ Scalar plane_quality(const Matrix10<Scalar>& S, std::int64_t n, const Vector10<S
     const Scalar ms = var / (4 * ev * ev);
     return ms > floor ? ms : floor;
   }
-  // E |grad u|^2 = 4 E[(x - b)^T A (x - b)], A = (H / r^2)^2.
-  const Matrix3<Scalar> Hn = H / r2;
-  const Matrix3<Scalar> A = Hn * Hn;
+  // E |grad u|^2 with grad u = 2 H_u x + g_u in the monomial form (H_u =
+  // H / r^2, g_u = k_u[6..8]): 4 tr(H_u^2 E[x x^T]) + 4 g_u^T H_u E[x] + |g_u|^2.
+  // Not through the centre b = -H^-1 g / 2: for a near-flat fit (H nearly
+  // singular, |b| >> 1) b carries the condition of H, and the earlier
+  // 4 E[(x - b)^T H_u^2 (x - b)] made such fits look up to 40 % better than
+  // they are; the GA then chose them (|b| ~ 1e8 radii on data from a vehicle
+  // tilting +-5 deg, docs/methods.md).
+  const Matrix3<Scalar> Hn = quadric_H<Scalar>(ku);
+  const Vector3<Scalar> gn = ku.template segment<3>(6);
   Matrix3<Scalar> M2;
   M2 << S(0, 9), S(3, 9), S(5, 9),  //
       S(3, 9), S(1, 9), S(4, 9),    //
       S(5, 9), S(4, 9), S(2, 9);
   M2 /= N;
   const Vector3<Scalar> m1 = S.template block<3, 1>(6, 9) / N;
-  const Scalar grad2 = 4 * ((A * M2).trace() - 2 * b.dot(A * m1) + b.dot(A * b));
+  const Scalar grad2 = 4 * (Hn * Hn * M2).trace() + 4 * gn.dot(Hn * m1) + gn.squaredNorm();
   if (!(grad2 > 0)) return nan;
   const Scalar ms = m2 / grad2;
   return ms > floor ? ms : floor;
@@ -208,10 +217,59 @@ PlanePolish polish_plane(const PlaneSolver<Scalar>& solver, const Eigen::Vector3
   return out;
 }
 
+/// fit_ga_scale_free's test for samples that do not locate the centre: the
+/// planes whose quality is within the noise of the best reach a centre more
+/// than this many RMS sample spreads (conditioned units) from the samples'
+/// mean, or more than twice as far (plus one spread) as the best's own.
+constexpr double kFlatReach = 10;
+
+/// GA fitness of fit_ga_scale_free's second stage, over the planes whose
+/// solution has quality at most `q_limit` (the best quality plus its noise):
+/// the most isotropic bounded one (centre within kMaxCentreDistance; the
+/// largest 1 / cond(H), in (0, 1]), or with `reach` the one whose centre is
+/// farthest from the samples (|b| in conditioned units, capped at 1e3).
+/// Planes above the limit get -quality / q_limit (below -1, graded so that
+/// the search is led to the feasible set), and the paper's penalty -500 when
+/// the solution is not a real (bounded) ellipsoid.
+template <class Scalar>
+class IsotropyFitness {
+ public:
+  IsotropyFitness(const PlaneSolver<Scalar>& solver, double q_limit,
+                  PlaneQuality quality = PlaneQuality::sampson, bool reach = false)
+      : solver_(&solver), q_limit_(q_limit), quality_(quality), reach_(reach) {}
+
+  double operator()(const Eigen::Vector3d& genes) const {
+    const double penalty = -PaperFitness<Scalar>::kPenalty;
+    const auto sol = solver_->solve(Plane<Scalar>(Vector3<Scalar>(genes.cast<Scalar>())));
+    if (!sol.ok()) return penalty;
+    const Scalar q = plane_quality<Scalar>(solver_->scatter(), solver_->count(), sol->k, quality_);
+    if (!(q > 0) || !std::isfinite(q)) return penalty;
+    Vector10<Scalar> k = sol->k;
+    if (k[0] + k[1] + k[2] < 0) k = -k;
+    const Matrix3<Scalar> H = quadric_H<Scalar>(k);
+    const Vector3<Scalar> b = H.inverse() * k.template segment<3>(6) * Scalar(-0.5);
+    if (!reach_ && !(b.norm() <= static_cast<Scalar>(kMaxCentreDistance))) return penalty;
+    if (!std::isfinite(b.norm())) return penalty;
+    if (static_cast<double>(q) > q_limit_) return -static_cast<double>(q) / q_limit_;
+    if (reach_) return std::min(1e3, static_cast<double>(b.norm()));
+    Vector3<Scalar> lam;
+    if (detail::jacobi_eigen<Scalar, 3>(H, lam, nullptr) < 0 || !(lam[0] > 0)) return penalty;
+    return static_cast<double>(lam[0] / lam[2]);
+  }
+
+ private:
+  const PlaneSolver<Scalar>* solver_;
+  double q_limit_;
+  PlaneQuality quality_;
+  bool reach_;
+};
+
 /// The paper's GA (Eq. 22-24) with ScaleFreeFitness instead of Eq. 22, its
 /// best plane polished by polish_plane (`polish = false`: the GA's plane as
-/// is). FitReport::ga keeps what the GA found; FitReport::plane is the
-/// polished plane.
+/// is). Where the samples do not locate the centre (see kFlatReach), the
+/// plane of the most isotropic fit among those within the noise of the best
+/// instead (two fast-preset GA runs, IsotropyFitness). FitReport::ga keeps
+/// what the first GA found; FitReport::plane is the plane used.
 template <class Scalar>
 Result<FitReport<Scalar>> fit_ga_scale_free(const ConditionedScatter<Scalar>& cs,
                                             const GaSettings& set = GaSettings::paper(),
@@ -220,8 +278,37 @@ Result<FitReport<Scalar>> fit_ga_scale_free(const ConditionedScatter<Scalar>& cs
                                             bool polish = true) {
   return fit_ga_with(
       cs, set, [quality](const PlaneSolver<Scalar>& s) { return ScaleFreeFitness<Scalar>(s, quality); },
-      opt, [quality, polish](const PlaneSolver<Scalar>& s, const Eigen::Vector3d& g) {
-        return polish ? polish_plane(s, g, quality).genes : g;
+      opt, [quality, polish, &set](const PlaneSolver<Scalar>& s, const Eigen::Vector3d& g) {
+        const Eigen::Vector3d p = polish ? polish_plane(s, g, quality).genes : g;
+        // Where the samples do not locate the centre (a vehicle that barely
+        // tilts), the quality is flat along ever larger ellipsoids and its
+        // optimum can be anywhere along them, up to the unbounded limit
+        // (docs/methods.md, "ga and ga-scale-free"). The band of planes
+        // whose quality is within the noise of the best (the chi^2 95 %
+        // quantile of 9 parameters over N - 9) then reaches far-away
+        // centres: probe how far (a fast-preset GA), and if it reaches
+        // kFlatReach or twice the best's distance, pick the most isotropic
+        // bounded fit in the band instead (another fast-preset GA), as
+        // auto does among its refined starts.
+        const auto sol = s.solve(Plane<Scalar>(Vector3<Scalar>(p.cast<Scalar>())));
+        if (!sol) return p;
+        const auto e = ellipsoid_to_calibration<Scalar>(sol->k);
+        if (!e) return p;
+        const double q = static_cast<double>(plane_quality<Scalar>(s.scatter(), s.count(), sol->k, quality));
+        const double n = static_cast<double>(s.count());
+        if (!(q > 0) || !std::isfinite(q) || !(n > 9)) return p;
+        const double q_limit = q * (1 + 16.92 / (n - 9));
+        GaSettings probe = GaSettings::fast();
+        probe.threads = set.threads;
+        probe.seed = set.seed;
+        const double centre = static_cast<double>(e->b.norm());
+        if (centre <= kMaxCentreDistance) {
+          const auto far = run_ga(IsotropyFitness<Scalar>(s, q_limit, quality, true), probe);
+          const double reach = far ? far->fitness : 0.0;
+          if (!(reach > kFlatReach || reach - centre > std::max(centre, 1.0))) return p;
+        }
+        const auto r = run_ga(IsotropyFitness<Scalar>(s, q_limit, quality), probe);
+        return r && r->fitness > 0 ? r->genes : p;
       });
 }
 

@@ -162,6 +162,111 @@ TEST_CASE("scale-free GA fitness beats the paper's on partial coverage", "[metho
           Approx(plane_quality(cs->S, cs->n, sol->k, q)).epsilon(1e-10));
 }
 
+TEST_CASE("plane_quality is the samples' Sampson quality also for near-flat fits", "[methods]") {
+  // Sample by sample, in the monomial form u = k_u . m(x) (stable however
+  // large the ellipsoid), against the moments of plane_quality.
+  auto direct = [](const Eigen::MatrixXd& X, const ConditionedScatter<double>& cs,
+                   Vector10<double> k) {
+    if (k[0] + k[1] + k[2] < 0) k = -k;
+    const Eigen::Matrix3d H = quadric_H<double>(k);
+    const Eigen::Vector3d g = k.segment<3>(6);
+    double u2 = 0, g2 = 0;
+    for (Eigen::Index i = 0; i < X.rows(); ++i) {
+      const Eigen::Vector3d x = (X.row(i).transpose() - cs.center) * cs.scale;
+      const double u = x.dot(H * x) + g.dot(x) + k[9];
+      u2 += u * u;
+      g2 += (2 * H * x + g).squaredNorm();
+    }
+    return u2 / g2;  // the scale of k cancels
+  };
+  // A vehicle tilting +-5 deg, N = 200: the scale-free GA's best plane
+  // often gives a near-flat fit (centre 1e6 - 1e12 away, the Sampson
+  // optimum there); the quality must be the samples' there too, and at a
+  // few fixed planes.
+  GaSettings ga = GaSettings::fast();
+  ga.threads = 1;
+  int far = 0, checked = 0;
+  for (std::uint64_t seed = 1; seed <= 12; ++seed) {
+    const auto c = make(Coverage::vehicle, 200, 0.01, seed, 90, 5);
+    const auto cs = condition_samples<double>(c.X);
+    REQUIRE(cs.ok());
+    const auto solver = PlaneSolver<double>::create(cs.value());
+    REQUIRE(solver.ok());
+    const auto best = run_ga(ScaleFreeFitness<double>(solver.value()), ga);
+    REQUIRE(best.ok());
+    for (const Eigen::Vector3d& nrm : {Eigen::Vector3d(best->genes), Eigen::Vector3d(0, 0, 1),
+                                       Eigen::Vector3d(0.3, -0.2, 1), Eigen::Vector3d(1, 1, 1)}) {
+      const auto sol = solver->solve(Plane<double>(nrm));
+      if (!sol || !is_real_ellipsoid<double>(sol->k)) continue;
+      const double q = plane_quality(cs->S, cs->n, sol->k);
+      if (!std::isfinite(q)) continue;
+      const auto e = ellipsoid_to_calibration<double>(sol->k);
+      if (e && e->b.norm() > 1e4) ++far;
+      ++checked;
+      CHECK(q == Approx(direct(c.X, cs.value(), sol->k)).epsilon(1e-6));
+    }
+  }
+  INFO("checked " << checked << ", far " << far);
+  CHECK(checked >= 24);
+  CHECK(far >= 1);  // the GA reached near-flat fits
+}
+
+TEST_CASE("a near-flat fit is refused and not returned", "[methods]") {
+  // solution_to_calibration: an ellipsoid (here a sphere) through the
+  // samples' region with its centre 1000 spreads away is not a calibration.
+  const auto c = make(Coverage::full, 300, 0.01, 2);
+  const auto cs = condition_samples<double>(c.X);
+  REQUIRE(cs.ok());
+  const Eigen::Vector3d far(0, 0, 1000);
+  const Vector10<double> k = quadric_coefficients<double>(
+      Eigen::Matrix3d::Identity(), Eigen::Vector3d(-2 * far), far.squaredNorm() - 999.0 * 999.0);
+  const auto r = solution_to_calibration<double>(cs.value(), k);
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.code() == ErrorCode::not_ellipsoid);
+  CHECK(std::string(r.message().c_str()).find("unbounded") != std::string::npos);
+  // The same sphere 50 spreads away is accepted.
+  const Eigen::Vector3d near(0, 0, 50);
+  CHECK(solution_to_calibration<double>(
+            cs.value(), quadric_coefficients<double>(Eigen::Matrix3d::Identity(),
+                                                     Eigen::Vector3d(-2 * near),
+                                                     near.squaredNorm() - 49.0 * 49.0))
+            .ok());
+}
+
+TEST_CASE("the scale-free GA where the samples do not locate the centre", "[methods]") {
+  // A vehicle tilting +-5 deg at N = 200: the quality is flat along ever
+  // larger ellipsoids, and its optimum alone is often a near-flat fit. The
+  // second stage (the most isotropic fit within the noise of the best) must
+  // give bounded calibrations that beat the paper's GA on heading.
+  GaSettings ga = GaSettings::fast();
+  ga.threads = 1;
+  HeadingTestSettings hts;  // the recorded tilt range
+  hts.max_tilt_deg = 5;
+  hts.tilt_steps = 5;
+  double sf = 0, paper = 0;
+  int both = 0;
+  for (std::uint64_t seed = 1; seed <= 12; ++seed) {
+    const auto c = make(Coverage::vehicle, 200, 0.01, seed, 90, 5);
+    const auto r = fit_ga_scale_free<double>(c.X, ga);
+    const auto p = fit_ga<double>(c.X, ga);
+    REQUIRE(p.ok());
+    if (!r) {
+      CHECK(r.code() == ErrorCode::not_ellipsoid);
+      continue;
+    }
+    CHECK(bias_error(r->calibration, c) < 1.0);
+    const double hs = heading_rms_error(r->calibration, methods_test::truth(c), hts);
+    const double hp = heading_rms_error(p->calibration, methods_test::truth(c), hts);
+    sf += hs * hs;
+    paper += hp * hp;
+    ++both;
+  }
+  INFO("calibrated " << both << " of 12; heading RMS scale-free " << std::sqrt(sf / both)
+                     << " deg, paper " << std::sqrt(paper / both) << " deg");
+  CHECK(both >= 10);
+  CHECK(sf < paper);
+}
+
 TEST_CASE("fit_method: names, options, auto", "[methods]") {
   for (int i = 0; i < kMethodCount; ++i) {
     Method m = Method::minmax;
