@@ -322,10 +322,9 @@ Result<Calibration<Scalar>> solution_to_calibration(const ConditionedScatter<Sca
   if (!rc) return rc;
   if (!(rc->b.norm() <= static_cast<Scalar>(kMaxCentreDistance)))
     return make_error(ErrorCode::not_ellipsoid,
-                      "the best-fitting ellipsoid is unbounded (its centre is over 100 times the "
-                      "samples' spread away: a nearly flat fit); the samples do not determine a "
-                      "3-D calibration: tilt the sensor through more orientations, or use method "
-                      "auto");
+                      "the best fit is a nearly flat ellipsoid, its centre over 100 sample "
+                      "spreads away: the samples do not determine a 3-D calibration; use "
+                      "method auto");
   Calibration<Scalar> c = rc.value();
   c.b = cs.center + c.b / cs.scale;
   c.G *= cs.scale;

@@ -223,7 +223,8 @@ TEST_CASE("a near-flat fit is refused and not returned", "[methods]") {
   const auto r = solution_to_calibration<double>(cs.value(), k);
   REQUIRE_FALSE(r.ok());
   CHECK(r.code() == ErrorCode::not_ellipsoid);
-  CHECK(std::string(r.message().c_str()).find("unbounded") != std::string::npos);
+  CHECK(std::string(r.message().c_str()).find("nearly flat") != std::string::npos);
+  CHECK(std::string(r.message().c_str()).find("more orientations") != std::string::npos);  // not cut off
   // The same sphere 50 spreads away is accepted.
   const Eigen::Vector3d near(0, 0, 50);
   CHECK(solution_to_calibration<double>(
