@@ -226,7 +226,7 @@ Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const Auto
     Scalar spread = 0;
     {
       const Calibration<Scalar>& ref = refined[best].calibration;
-      const Scalar radius = field / std::cbrt(std::abs(ref.G(0, 0) * ref.G(1, 1) * ref.G(2, 2)));
+      const Scalar radius = ref.mean_radius();
       for (int i = 0; i < 3; ++i) {
         if (!ok[i]) continue;
         ++n_ok;

@@ -163,8 +163,7 @@ Diagnostics<Scalar> diagnose(const Eigen::MatrixBase<Derived>& X, const AutoFit<
   d.cell_mask = cells.mask;
   d.cells_hit = cells.hit;
   d.mean_direction = cells.mean_direction;
-  const Matrix3<Scalar> Ginv = cal.G.inverse();
-  d.radius = cal.field * std::cbrt(std::abs(Ginv.determinant()));
+  d.radius = cal.mean_radius();
   if (a.has_refined) {
     d.residual_rms = a.refined.rms();
     d.uncertainty = calibration_uncertainty(a.refined, set.uncertainty);

@@ -3,6 +3,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <cmath>
 
 #include "magcal/common.hpp"
 #include "magcal/result.hpp"
@@ -22,6 +23,8 @@ struct Calibration {
 
   /// Calibrates one raw sample.
   Vector3<Scalar> apply(const Vector3<Scalar>& m) const { return G * (m - b); }
+  /// Mean radius of the raw-sample ellipsoid, field / cbrt|det G| (input units).
+  Scalar mean_radius() const { return field / std::cbrt(std::abs(G.determinant())); }
 
   /// Calibrates many raw samples, one per row of an N x 3 matrix (any
   /// storage order); `out` must be N x 3.

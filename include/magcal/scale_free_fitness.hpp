@@ -29,6 +29,23 @@ enum class PlaneQuality : int {
   sampson = 1,
 };
 
+namespace detail {
+
+/// k with the sign of a positive trace(H), its H (Eq. 5) and centre
+/// b = -H^-1 [h i j]^T / 2 (Eq. 6), for plane_quality and IsotropyFitness.
+template <class Scalar>
+struct CentredQuadric {
+  Vector10<Scalar> k;
+  Matrix3<Scalar> H;
+  Vector3<Scalar> b;
+  explicit CentredQuadric(const Vector10<Scalar>& k_in)
+      : k(k_in[0] + k_in[1] + k_in[2] < 0 ? Vector10<Scalar>(-k_in) : k_in),
+        H(quadric_H<Scalar>(k)),
+        b(H.inverse() * k.template segment<3>(6) * Scalar(-0.5)) {}
+};
+
+}  // namespace detail
+
 /// Mean-square quality (smaller is better) of conditioned ellipsoid
 /// coefficients k on the data of the conditioned scatter S with n samples,
 /// from the moments in J^T J alone (no samples; about 200 flops):
@@ -44,11 +61,10 @@ Scalar plane_quality(const Matrix10<Scalar>& S, std::int64_t n, const Vector10<S
                      PlaneQuality q = PlaneQuality::sampson) {
   const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
   if (n <= 0 || !is_real_ellipsoid<Scalar>(k_in)) return nan;
-  Vector10<Scalar> k = k_in;
-  if (k[0] + k[1] + k[2] < 0) k = -k;
-  const Matrix3<Scalar> H = quadric_H<Scalar>(k);
-  const Matrix3<Scalar> Hi = H.inverse();
-  const Vector3<Scalar> b = Hi * k.template segment<3>(6) * Scalar(-0.5);
+  const detail::CentredQuadric<Scalar> cq(k_in);
+  const Vector10<Scalar>& k = cq.k;
+  const Matrix3<Scalar>& H = cq.H;
+  const Vector3<Scalar>& b = cq.b;
   const Scalar r2 = b.dot(H * b) - k[9];
   if (!(r2 > 0)) return nan;
   const Vector10<Scalar> ku = k / r2;
@@ -244,10 +260,9 @@ class IsotropyFitness {
     if (!sol.ok()) return penalty;
     const Scalar q = plane_quality<Scalar>(solver_->scatter(), solver_->count(), sol->k, quality_);
     if (!(q > 0) || !std::isfinite(q)) return penalty;
-    Vector10<Scalar> k = sol->k;
-    if (k[0] + k[1] + k[2] < 0) k = -k;
-    const Matrix3<Scalar> H = quadric_H<Scalar>(k);
-    const Vector3<Scalar> b = H.inverse() * k.template segment<3>(6) * Scalar(-0.5);
+    const detail::CentredQuadric<Scalar> cq(sol->k);
+    const Matrix3<Scalar>& H = cq.H;
+    const Vector3<Scalar>& b = cq.b;
     if (!reach_ && !(b.norm() <= static_cast<Scalar>(kMaxCentreDistance))) return penalty;
     if (!std::isfinite(b.norm())) return penalty;
     if (static_cast<double>(q) > q_limit_) return -static_cast<double>(q) / q_limit_;

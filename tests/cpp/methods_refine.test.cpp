@@ -29,6 +29,27 @@ Calibration<double> upper_truth(const magcal_test::Case& c) {
 
 }  // namespace
 
+namespace {
+
+/// The analytic Jacobian of a residual (sampson_residual, orthogonal_residual)
+/// against central differences.
+template <class Residual>
+void check_jacobian(Residual residual, const Eigen::Vector3d& x, const Vector9<double>& theta,
+                    double field, double rel, double abs) {
+  Vector9<double> J = Vector9<double>::Zero();
+  residual(x, theta, field, &J);
+  for (int i = 0; i < 9; ++i) {
+    const double h = 1e-6 * std::max(1.0, std::abs(theta[i]));
+    Vector9<double> p = theta, m = theta;
+    p[i] += h;
+    m[i] -= h;
+    const double fd = (residual(x, p, field, nullptr) - residual(x, m, field, nullptr)) / (2 * h);
+    CHECK(J[i] == Approx(fd).epsilon(rel).margin(abs));
+  }
+}
+
+}  // namespace
+
 TEST_CASE("Sampson residual: analytic Jacobian matches finite differences", "[methods]") {
   std::mt19937_64 rng(21);
   std::normal_distribution<double> nd;
@@ -41,17 +62,7 @@ TEST_CASE("Sampson residual: analytic Jacobian matches finite differences", "[me
     const double field = trial % 2 ? 48.5 : 1.0;
     Vector9<double> th_f = th;
     th_f.tail<6>() *= field;
-    Vector9<double> J = Vector9<double>::Zero();
-    sampson_residual<double>(x, th_f, field, &J);
-    for (int i = 0; i < 9; ++i) {
-      const double h = 1e-6 * std::max(1.0, std::abs(th_f[i]));
-      Vector9<double> p = th_f, m = th_f;
-      p[i] += h;
-      m[i] -= h;
-      const double fd = (sampson_residual<double>(x, p, field) -
-                         sampson_residual<double>(x, m, field)) / (2 * h);
-      CHECK(J[i] == Approx(fd).epsilon(1e-6).margin(1e-9));
-    }
+    check_jacobian(sampson_residual<double>, x, th_f, field, 1e-6, 1e-9);
   }
 }
 
@@ -175,17 +186,7 @@ TEST_CASE("orthogonal residual is the exact distance with an exact Jacobian", "[
     const double field = trial % 2 ? 48.5 : 1.0;
     tp.tail<6>() *= field / c.field;
     const Eigen::Vector3d x = c.X.row(trial).transpose();
-    Vector9<double> J = Vector9<double>::Zero();
-    orthogonal_residual<double>(x, tp, field, &J);
-    for (int i = 0; i < 9; ++i) {
-      const double h = 1e-6 * std::max(1.0, std::abs(tp[i]));
-      Vector9<double> p = tp, m = tp;
-      p[i] += h;
-      m[i] -= h;
-      const double fd = (orthogonal_residual<double>(x, p, field) -
-                         orthogonal_residual<double>(x, m, field)) / (2 * h);
-      CHECK(J[i] == Approx(fd).epsilon(1e-5).margin(1e-8));
-    }
+    check_jacobian(orthogonal_residual<double>, x, tp, field, 1e-5, 1e-8);
   }
 }
 
