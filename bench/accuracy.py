@@ -213,6 +213,7 @@ def run_config(args: Tuple[Case, float, int, int, Sequence[Tuple[str, str, Dict]
             row["shape"] = float(np.linalg.norm(G.T @ G - H_true) / np.linalg.norm(H_true))
             row["bias"] = float(np.linalg.norm(bb - b))
             row["verdict"] = cal.diagnostics.get("verdict", "")
+            row["noise_frame"] = cal.diagnostics.get("noise_frame") or ""
         rows.append(row)
     return rows
 
@@ -333,6 +334,7 @@ def run_real(args: Tuple[Path, str, str, str, Sequence[Tuple[str, str, Dict]]]) 
             nrm = np.linalg.norm(c, axis=1)
             row["spread"] = float(np.std(nrm) / np.mean(nrm))
             row["verdict"] = cal.diagnostics.get("verdict", "")
+            row["noise_frame"] = cal.diagnostics.get("noise_frame") or ""
             if R is not None:
                 row["heading_rms"], row["heading_p95"] = heading_vs_reference(c, R)
         rows.append(row)
@@ -445,6 +447,13 @@ def summarise(syn: List[Dict], real: List[Dict], labels: Sequence[str], meta: st
                 f"{len(rr) - len(ok)}/{nrun} | {fmt(1e3 * med([r['time'] for r in rr]), 2)} |"
             )
     out.append("")
+    frames = []
+    for c in cases:
+        ar = [r for r in syn if r["case"] == c.name and r["method"] == "auto" and "heading_rms" in r]
+        frames.append(f"{c.name} {sum(r.get('noise_frame') == 'field' for r in ar)}/{len(ar)}")
+    out.append("auto chose the field-noise model (docs/methods.md, \"Noise frame\"; the data have sensor noise) in")
+    out.append(", ".join(frames) + " runs.")
+    out.append("")
     out.append("### Synthetic data: heading RMS (deg) per configuration")
     out.append("")
     out.append("RMS over the test attitudes of all seeds. `*`: some runs failed, RMS over the others; `-`: most")
@@ -519,10 +528,11 @@ def summarise(syn: List[Dict], real: List[Dict], labels: Sequence[str], meta: st
         out.append("### Real recordings: spread of the calibrated norm (std / mean, %)")
         out.append("")
         out.append("Each method calibrates the whole recording; `raw` is the spread of |raw|. `auto / best` is")
-        out.append("auto's spread over the lowest of all methods (the target: <= 1.005).")
+        out.append("auto's spread over the lowest of all methods (the target: <= 1.005). `auto noise`: the noise")
+        out.append("model auto's likelihood comparison chose (`sensor` or `field`, docs/methods.md, \"Noise frame\").")
         out.append("")
-        out.append("| set | N | raw | " + " | ".join(labels) + " | auto / best | auto verdict |")
-        out.append("|---|---:|---:|" + "---:|" * len(labels) + "---:|---|")
+        out.append("| set | N | raw | " + " | ".join(labels) + " | auto / best | auto verdict | auto noise |")
+        out.append("|---|---:|---:|" + "---:|" * len(labels) + "---:|---|---|")
         for s in sets:
             rows = {r["method"]: r for r in real if r["set"] == s}
             vals = {m: 100 * rows[m]["spread"] if "spread" in rows.get(m, {}) else math.nan for m in labels}
@@ -539,7 +549,7 @@ def summarise(syn: List[Dict], real: List[Dict], labels: Sequence[str], meta: st
             out.append(
                 f"| {s} | {rows[labels[0]]['n']} | {fmt(100 * rows['raw']['spread'])} | "
                 + " | ".join(cells)
-                + f" | {fmt(ratio, 4)} | {verdict} |"
+                + f" | {fmt(ratio, 4)} | {verdict} | {rows.get('auto', {}).get('noise_frame', '')} |"
             )
             S.checks.append(
                 (f"{s}: auto's calibrated-norm spread the lowest within 0.5 % (relative)", ratio <= 1.005,
@@ -743,7 +753,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     text = "\n".join(S.lines)
     print(text)
     if a.csv:
-        keys = ["case", "noise", "n", "seed", "method", "heading_rms", "heading_max", "bias", "shape", "time", "error", "verdict"]
+        keys = ["case", "noise", "n", "seed", "method", "heading_rms", "heading_max", "bias", "shape", "time", "error", "verdict", "noise_frame"]
         with open(a.csv, "w") as f:
             f.write(",".join(keys) + "\n")
             for r in syn:

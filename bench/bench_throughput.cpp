@@ -137,21 +137,26 @@ void BM_Fit(benchmark::State& st) {
   st.SetLabel(std::string(name) + " N=" + std::to_string(n));
 }
 
-// auto with and without the orthogonal polish (AutoSettings::orthogonal_polish):
-// its cost as a ratio within this binary.
+// auto's stages after the Sampson refinements, as ratios within this
+// binary: 0 = Sampson only (AutoSettings::orthogonal_polish off), 1 = the
+// orthogonal polish, 2 = the polish and the noise-frame choice
+// (select_noise_frame, the default).
 void BM_AutoPolish(benchmark::State& st) {
-  const bool polish = st.range(0) != 0;
+  const int stage = static_cast<int>(st.range(0));
   const int n = static_cast<int>(st.range(1));
   const Eigen::MatrixXd X = magcal_bench::tumble(n);
   magcal::AutoSettings set;
-  set.orthogonal_polish = polish;
+  set.orthogonal_polish = stage >= 1;
+  set.select_noise_frame = stage >= 2;
   for (auto _ : st) {
     const auto r = magcal::run_auto<double>(X, set);
-    if (!r.ok() || r->polished != polish) st.SkipWithError("auto failed or polish not as asked");
+    if (!r.ok() || r->polished != (stage >= 1) || r->noise_frames.ok != (stage >= 2))
+      st.SkipWithError("auto failed or its stages not as asked");
     benchmark::DoNotOptimize(r);
   }
   st.SetItemsProcessed(st.iterations() * n);
-  st.SetLabel(std::string(polish ? "polished" : "sampson only") + " N=" + std::to_string(n));
+  static const char* label[] = {"sampson only", "polished", "polished+noise frame"};
+  st.SetLabel(std::string(label[stage]) + " N=" + std::to_string(n));
 }
 
 }  // namespace
@@ -174,6 +179,6 @@ BENCHMARK(BM_Fit)
     ->ArgsProduct({{0, 1, 2, 3, 4, 5, 6}, {200, 1000, 5000, 100000}})
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_AutoPolish)
-    ->ArgsProduct({{0, 1}, {200, 1000, 5000, 100000}})
+    ->ArgsProduct({{0, 1, 2}, {200, 1000, 5000, 100000}})
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

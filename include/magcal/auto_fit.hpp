@@ -50,15 +50,39 @@ struct AutoSettings {
   /// at least two starts refined, all to the same point within
   /// `polish_agreement`. On thin data, where the starts part, the cost is flat
   /// along the undetermined directions and the polish would move along them.
-  /// Ignored when `refine.distance` is already orthogonal (every start is then
-  /// refined on it).
+  /// Only when `refine.distance` is sampson (with orthogonal or calibrated
+  /// every start is refined on that distance, and nothing is polished).
   bool orthogonal_polish = true;
   /// Largest difference between the refinements, relative to the radius (b /
   /// radius, G radius / field), for which they count as one minimum. Measured
   /// (docs/methods.md): <= 1e-5 wherever the data determine the fit, mostly
   /// 1e-3 - 1 on a vehicle that tilts +-5 deg.
   double polish_agreement = 1e-5;
+  /// Also fit the model whose noise is in the field, not the sensor
+  /// (RefineDistance::calibrated, started from the orthogonal fit), and keep
+  /// it where the samples make it significantly likelier
+  /// (compare_noise_frames: Vuong's z above `noise_frame_z`; docs/methods.md,
+  /// "Noise frame"). Only where the orthogonal polish ran (the samples
+  /// determine the fit); `AutoFit::noise_frame` says which model was kept.
+  bool select_noise_frame = true;
+  /// The Vuong statistic the field model must exceed to replace the sensor
+  /// model (1.96: 5 % two-sided, the test's usual level). The sensor model is
+  /// the default because a wrong switch costs more than a missed one on thin
+  /// data (docs/methods.md: at z > 0, 5 % of the benchmark's sensor-noise
+  /// runs switched, some with several times the heading error).
+  double noise_frame_z = 1.96;
 };
+
+/// Where run_auto's chosen model puts the noise (AutoFit::noise_frame).
+enum class NoiseFrame : int {
+  sensor = 0,  ///< isotropic in raw sensor units: Sampson / orthogonal distance
+  field = 1,   ///< isotropic in the calibrated frame: RefineDistance::calibrated
+};
+
+/// "sensor", "field".
+inline const char* noise_frame_name(NoiseFrame f) {
+  return f == NoiseFrame::field ? "field" : "sensor";
+}
 
 /// Which calibration run_auto reported (AutoFit::model).
 enum class AutoModel : int {
@@ -109,6 +133,14 @@ struct AutoFit {
   /// refinement (AutoSettings::orthogonal_polish); its cost and sigma2 are then
   /// orthogonal distances.
   bool polished = false;
+  /// The noise model of `refined` (AutoSettings::select_noise_frame): field
+  /// when the calibrated-frame fit is significantly likelier
+  /// (noise_frames.z > noise_frame_z); `refined` is then that fit
+  /// (RefineDistance::calibrated), its cost and sigma2 calibrated_residual's.
+  NoiseFrame noise_frame = NoiseFrame::sensor;
+  /// The comparison of the orthogonal and calibrated-frame fits
+  /// (compare_noise_frames); `ok` false when none was made.
+  NoiseFrameComparison<Scalar> noise_frames;
   /// Which calibration `report` holds, and why (a sentence, never null).
   AutoModel model = AutoModel::refined;
   const char* model_reason = "";
@@ -130,7 +162,10 @@ struct AutoFit {
 ///     then, if at least two starts were refined and all reached the same
 ///     point (`polish_agreement`), polish it on the exact orthogonal distance
 ///     (`orthogonal_polish`), the maximum-likelihood fit for isotropic noise,
-///     which removes the Sampson fit's O(sigma^2) shape bias;
+///     which removes the Sampson fit's O(sigma^2) shape bias; where it was
+///     polished, also refine it on the calibrated-frame distance (noise in
+///     the field) and keep that where the samples make it significantly
+///     likelier (`select_noise_frame`, compare_noise_frames);
 ///  3. if no refinement succeeds, fall back to the best algebraic fit, then to
 ///     the sphere fit;
 ///  4. if the samples are thinner off their plane than
@@ -241,7 +276,7 @@ Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const Auto
       }
     }
     const bool agree = n_ok >= 2 && spread <= static_cast<Scalar>(set.polish_agreement);
-    if (set.orthogonal_polish && agree && set.refine.distance != RefineDistance::orthogonal) {
+    if (set.orthogonal_polish && agree && set.refine.distance == RefineDistance::sampson) {
       // The Sampson minimum is within O(sigma^2) of the orthogonal one: a
       // few passes. A failed polish keeps the Sampson refinement.
       RefineSettings ortho = set.refine;
@@ -250,6 +285,22 @@ Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const Auto
       if (r) {
         out.refined = r.value();
         out.polished = true;
+      }
+    }
+    if (set.refine.distance == RefineDistance::calibrated) out.noise_frame = NoiseFrame::field;
+    if (set.select_noise_frame && out.polished) {
+      // Two non-nested noise models with the same nine parameters: keep the
+      // sensor model unless Vuong's test finds the field model significantly
+      // likelier.
+      RefineSettings cal = set.refine;
+      cal.distance = RefineDistance::calibrated;
+      const auto r = refine(X, out.refined.calibration, cal);
+      if (r) {
+        out.noise_frames = compare_noise_frames(X, out.refined.calibration, r->calibration);
+        if (out.noise_frames.ok && out.noise_frames.z > static_cast<Scalar>(set.noise_frame_z)) {
+          out.refined = r.value();
+          out.noise_frame = NoiseFrame::field;
+        }
       }
     }
   }
@@ -276,7 +327,11 @@ Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const Auto
     out.report = detail::method_report(out.refined.calibration, out.refined.n);
     out.model = AutoModel::refined;
     out.model_reason =
-        out.polished
+        out.noise_frame == NoiseFrame::field && out.noise_frames.ok
+            ? "the geometric refinement of the start named in start (Sampson, then orthogonal "
+              "distance), refitted with the noise in the field (calibrated-frame distance), "
+              "which the samples make significantly likelier"
+        : out.polished
             ? "the geometric refinement of the start named in start (Sampson distance, then "
               "polished on the orthogonal distance)"
             : "the geometric refinement of the start named in start";

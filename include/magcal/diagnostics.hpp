@@ -77,7 +77,7 @@ struct Diagnostics {
   std::uint32_t cell_mask = 0;  ///< bit i: cell i of coverage_cell_direction(i) hit
   Vector3<Scalar> mean_direction = Vector3<Scalar>::Zero();  ///< mean calibrated unit vector
   // Fit.
-  Scalar residual_rms = 0;       ///< RMS distance of the refined fit (orthogonal when polished, else Sampson), input units
+  Scalar residual_rms = 0;       ///< RMS residual of the refined fit (AutoFit::refined: calibrated-frame when noise_frame is field, else orthogonal when polished, else Sampson), input units
   Scalar residual_relative = 0;  ///< residual_rms / mean radius
   Scalar radius = 0;             ///< mean radius of the fitted ellipsoid, input units
   Scalar noise_sigma = 0;        ///< noise estimate, input units

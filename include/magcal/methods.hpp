@@ -77,10 +77,13 @@ struct MethodOptions {
   /// (check_not_planar, coverage.hpp): ErrorCode::degenerate instead of a
   /// 3-D calibration those samples do not determine.
   bool refuse_planar = true;
+  /// For auto: choose between noise in the sensor and noise in the field by
+  /// likelihood (AutoSettings::select_noise_frame).
+  bool select_noise_frame = true;
 };
 
 /// The AutoSettings of fit_method(X, Method::automatic, opt): field, ALS,
-/// refinement and refuse_planar from `opt`, the other members at their
+/// refinement, refuse_planar and select_noise_frame from `opt`, the other members at their
 /// defaults.
 inline AutoSettings auto_settings(const MethodOptions& opt) {
   AutoSettings set;
@@ -88,6 +91,7 @@ inline AutoSettings auto_settings(const MethodOptions& opt) {
   set.refine = opt.refinement;
   set.als = opt.als;
   set.refuse_planar = opt.refuse_planar;
+  set.select_noise_frame = opt.select_noise_frame;
   return set;
 }
 

@@ -1,6 +1,6 @@
 // magcal: geometric refinement of a calibration by Levenberg-Marquardt on
-// the Sampson distance or the exact orthogonal distance. docs/methods.md,
-// "refine".
+// the Sampson distance, the exact orthogonal distance or the calibrated-frame
+// distance. docs/methods.md, "refine".
 #pragma once
 
 #include <Eigen/Cholesky>
@@ -205,11 +205,158 @@ Scalar orthogonal_residual(const Vector3<Scalar>& x, const Vector9<Scalar>& thet
   return r;
 }
 
+/// Distance of a sample x to the ellipsoid ||G (x - b)|| = field measured in
+/// the calibrated frame and scaled back to the units of x by the mean radius
+/// field / cbrt(det G):
+///   r = (||G (x - b)|| - field) / cbrt(det G).
+/// ||G (x - b)|| - field is the exact distance of the calibrated sample to the
+/// sphere of radius field. Minimising the sum of r^2 is maximum likelihood
+/// (profiled over the true points and the noise variance) when the noise is
+/// isotropic in the calibrated frame, x = K (m + w) + b (field
+/// disturbances, nonlinearity: errors of the field, not of the sensor): the
+/// density of x carries the Jacobian |det G| of x -> G (x - b), which leaves
+/// sum (||G (x - b)|| - field)^2 / |det G|^(2/3) = sum r^2. That factor is
+/// what keeps the fit from shrinking G along a poorly covered axis, which the
+/// bare ||G (x - b)|| - field rewards (docs/methods.md, "Noise frame"). To
+/// compare this model with the sensor-noise one use compare_noise_frames,
+/// not this cost. With `jac`, the gradient with respect to theta
+/// (calibration_parameters order): with y = G (x - b), n = |y|,
+/// rho = 1 / cbrt(G00 G11 G22),
+///   dr/db = -rho G^T y / n,  dr/dG_pq = rho y_p (x - b)_q / n - [p = q] r / (3 G_pp).
+/// Samples at the centre (n = 0) get the gradient of the b-independent part.
+/// NaN when G00 G11 G22 <= 0.
+template <class Scalar>
+Scalar calibrated_residual(const Vector3<Scalar>& x, const Vector9<Scalar>& theta, Scalar field,
+                           Vector9<Scalar>* jac = nullptr) {
+  const Scalar G00 = theta[3], G01 = theta[4], G02 = theta[5], G11 = theta[6], G12 = theta[7],
+               G22 = theta[8];
+  const Scalar det = G00 * G11 * G22;
+  if (!(det > 0)) return std::numeric_limits<Scalar>::quiet_NaN();
+  const Scalar rho = Scalar(1) / std::cbrt(det);
+  const Vector3<Scalar> d = x - theta.template head<3>();
+  const Vector3<Scalar> y(G00 * d[0] + G01 * d[1] + G02 * d[2], G11 * d[1] + G12 * d[2],
+                          G22 * d[2]);
+  const Scalar n = y.norm();
+  const Scalar r = (n - field) * rho;
+  if (jac) {
+    const Scalar a = n > 0 ? rho / n : Scalar(0);
+    // G^T y
+    const Vector3<Scalar> g(G00 * y[0], G01 * y[0] + G11 * y[1], G02 * y[0] + G12 * y[1] + G22 * y[2]);
+    jac->template head<3>() = -a * g;
+    static const int P[6] = {0, 0, 0, 1, 1, 2}, Q[6] = {0, 1, 2, 1, 2, 2};
+    for (int m = 0; m < 6; ++m) (*jac)[3 + m] = a * y[P[m]] * d[Q[m]];
+    (*jac)[3] -= r / (3 * G00);
+    (*jac)[6] -= r / (3 * G11);
+    (*jac)[8] -= r / (3 * G22);
+  }
+  return r;
+}
+
+/// What compare_noise_frames found: the likelihoods of the samples under
+/// noise in the sensor and under noise in the field, each at its own fit.
+template <class Scalar>
+struct NoiseFrameComparison {
+  /// Sum of squared orthogonal distances to the sensor-noise fit, input units^2.
+  Scalar sensor_cost = 0;
+  /// sum_i d_i^2 / g^2 for the field-noise fit: d_i = ||G (x_i - b)|| - field,
+  /// g the geometric mean of |G^T y_i| / |y_i|, y_i = G (x_i - b); input units^2.
+  Scalar field_cost = 0;
+  /// log L_field - log L_sensor = N / 2 log(sensor_cost / field_cost).
+  Scalar log_likelihood_ratio = 0;
+  /// Vuong's statistic: the log likelihood ratio over sqrt(N) times the
+  /// standard deviation of its per-sample terms; about N(0, 1) when the two
+  /// models fit equally well, large positive when the field model is better.
+  Scalar z = 0;
+  bool ok = false;  ///< both calibrations finite, the statistics defined
+};
+
+/// Compares two noise models of the same samples, each with its own fit
+/// (docs/methods.md, "Noise frame"): noise isotropic in the sensor (`sensor`,
+/// e.g. the orthogonal fit) and noise isotropic in the calibrated frame
+/// (`field`, e.g. the RefineDistance::calibrated fit). Only a sample's
+/// distance along the surface normal is observed. In raw units it is e_i,
+/// the orthogonal distance, under the sensor model with one variance for
+/// every sample; under the field model, to first order, d_i / w_i with
+/// w_i = |G^T y_i| / |y_i| and d_i of one variance. With both variances
+/// profiled out the per-sample log likelihoods are
+///   l_s,i = -log(s_s) / 2 - e_i^2 / (2 s_s),        s_s = mean e^2,
+///   l_f,i = -log(s_f) / 2 + log w_i - d_i^2 / (2 s_f), s_f = mean d^2,
+/// so sum (l_f,i - l_s,i) = N / 2 log(sensor_cost / field_cost), and Vuong's
+/// test for non-nested models (Vuong 1989) divides it by sqrt(N) times the
+/// standard deviation of l_f,i - l_s,i. Two passes over the samples, no heap.
+/// (The profiled cost of calibrated_residual does not compare fairly:
+/// profiling the true points over three dimensions favours the sensor model
+/// even on field-noise data.)
+template <class Scalar, class Derived>
+NoiseFrameComparison<Scalar> compare_noise_frames(const Eigen::MatrixBase<Derived>& X,
+                                                  const Calibration<Scalar>& sensor,
+                                                  const Calibration<Scalar>& field) {
+  NoiseFrameComparison<Scalar> out;
+  const Eigen::Index n = X.rows();
+  if (n < 2 || !(sensor.field > 0) || !(field.field > 0)) return out;
+  Vector9<Scalar> ts = calibration_parameters(sensor);
+  ts.template tail<6>() /= sensor.field;
+  const auto frame = detail::ellipsoid_frame<Scalar>(ts);
+  if (!frame.ok || !field.G.allFinite() || !field.b.allFinite()) return out;
+  // e (orthogonal distance), d (calibrated distance), log w of sample r.
+  auto terms = [&](Eigen::Index r, Scalar& e, Scalar& d, Scalar& lw) {
+    const Vector3<Scalar> x = X.row(r).transpose().template cast<Scalar>();
+    e = detail::orthogonal_residual_in<Scalar>(x, ts, frame, nullptr);
+    const Vector3<Scalar> y = field.G * (x - field.b);
+    const Scalar ny = y.norm(), nh = (field.G.transpose() * y).norm();
+    d = ny - field.field;
+    lw = ny > 0 && nh > 0 ? std::log(nh / ny) : Scalar(0);  // the centre: no normal
+  };
+  Scalar se = 0, sd = 0, slw = 0;
+  for (Eigen::Index r = 0; r < n; ++r) {
+    Scalar e, d, lw;
+    terms(r, e, d, lw);
+    se += e * e;
+    sd += d * d;
+    slw += lw;
+  }
+  const Scalar N = static_cast<Scalar>(n);
+  if (!(se > 0) || !(sd > 0) || !std::isfinite(se + sd + slw)) return out;
+  out.sensor_cost = se;
+  out.field_cost = sd * std::exp(-2 * slw / N);
+  out.log_likelihood_ratio = N / 2 * std::log(out.sensor_cost / out.field_cost);
+  const Scalar ms = se / N, mf = sd / N;
+  const Scalar c = std::log(ms / mf) / 2;
+  Scalar sum = 0, sq = 0;
+  for (Eigen::Index r = 0; r < n; ++r) {
+    Scalar e, d, lw;
+    terms(r, e, d, lw);
+    const Scalar m = c + lw - d * d / (2 * mf) + e * e / (2 * ms);
+    sum += m;
+    sq += m * m;
+  }
+  const Scalar mean = sum / N;
+  const Scalar var = std::max(Scalar(0), sq / N - mean * mean);
+  out.z = var > 0 ? out.log_likelihood_ratio / std::sqrt(N * var)
+                  : (out.log_likelihood_ratio > 0 ? std::numeric_limits<Scalar>::infinity()
+                                                  : Scalar(0));
+  out.ok = std::isfinite(out.log_likelihood_ratio);
+  return out;
+}
+
 /// Which distance refine() minimises.
 enum class RefineDistance : int {
   sampson = 0,     ///< first-order geometric distance (sampson_residual), the cheaper
   orthogonal = 1,  ///< exact distance to the surface (orthogonal_residual)
+  /// distance in the calibrated frame, scaled by the mean radius
+  /// (calibrated_residual): maximum likelihood for noise in the field
+  calibrated = 2,
 };
+
+/// "sampson", "orthogonal", "calibrated".
+inline const char* refine_distance_name(RefineDistance d) {
+  switch (d) {
+    case RefineDistance::sampson: return "sampson";
+    case RefineDistance::orthogonal: return "orthogonal";
+    case RefineDistance::calibrated: return "calibrated";
+  }
+  return "unknown";
+}
 
 /// Options of the Levenberg-Marquardt refinement (member defaults).
 struct RefineSettings {
@@ -226,7 +373,7 @@ struct RefineResult {
   /// J^T J at the solution in input units, parameters in
   /// calibration_parameters order (the Gauss-Newton normal matrix).
   Matrix9<Scalar> normal = Matrix9<Scalar>::Zero();
-  Scalar cost = 0;    ///< sum of squared distances (RefineSettings::distance), (input units)^2
+  Scalar cost = 0;    ///< sum of squared residuals (RefineSettings::distance), (input units)^2
   Scalar sigma2 = 0;  ///< noise variance estimate cost / (N - 9)
   std::int64_t n = 0;
   int iterations = 0;  ///< passes over the samples
@@ -236,7 +383,8 @@ struct RefineResult {
 
 namespace detail {
 
-/// One pass: cost, J^T J and J^T r of the residuals (Sampson or orthogonal)
+/// One pass: cost, J^T J and J^T r of the residuals (Sampson, orthogonal or
+/// calibrated)
 /// of conditioned samples x_c = s (x - c) for conditioned parameters (field
 /// 1). Fixed-size accumulators, no heap. A theta whose G^T G is not positive
 /// definite gives an infinite cost (the step is rejected).
@@ -260,7 +408,13 @@ void refine_normal_equations(const Eigen::MatrixBase<Derived>& X, const Vector3<
     const Vector3<Scalar> x = (X.row(r).transpose().template cast<Scalar>() - c) * s;
     const Scalar res = distance == RefineDistance::orthogonal
                            ? orthogonal_residual_in<Scalar>(x, theta, f, &j)
+                       : distance == RefineDistance::calibrated
+                           ? calibrated_residual<Scalar>(x, theta, Scalar(1), &j)
                            : sampson_residual<Scalar>(x, theta, Scalar(1), &j);
+    if (!std::isfinite(res)) {
+      cost = std::numeric_limits<Scalar>::infinity();
+      return;
+    }
     cost += res * res;
     A.template selfadjointView<Eigen::Upper>().rankUpdate(j);
     g += res * j;
@@ -272,9 +426,10 @@ void refine_normal_equations(const Eigen::MatrixBase<Derived>& X, const Vector3<
 
 /// Levenberg-Marquardt (Marquardt's diagonal scaling, Nielsen's damping
 /// update) over theta = (b, upper-triangular G), 9 parameters, minimising the
-/// sum of squared Sampson distances (sampson_residual; the default) or
-/// orthogonal distances (orthogonal_residual; RefineSettings::distance) in
-/// raw sensor units, started from any calibration (e.g. an algebraic fit). The samples are
+/// sum of squared Sampson distances (sampson_residual; the default),
+/// orthogonal distances (orthogonal_residual) or calibrated-frame distances
+/// (calibrated_residual; RefineSettings::distance), all in raw sensor units,
+/// started from any calibration (e.g. an algebraic fit). The samples are
 /// conditioned internally (centred on the start's b, scaled by a power of two
 /// to a unit radius) so that float works as well as double; every pass
 /// accumulates fixed-size 9x9 normal equations, with no heap allocation per
@@ -292,9 +447,10 @@ Result<RefineResult<Scalar>> refine(const Eigen::MatrixBase<Derived>& X,
   if (set.max_iterations < 1 || !(set.tolerance > 0) || !(set.initial_damping > 0))
     return make_error(ErrorCode::invalid_argument,
                       "max_iterations, tolerance and initial_damping must be positive");
-  if (set.distance != RefineDistance::sampson && set.distance != RefineDistance::orthogonal)
+  if (set.distance != RefineDistance::sampson && set.distance != RefineDistance::orthogonal &&
+      set.distance != RefineDistance::calibrated)
     return make_error(ErrorCode::invalid_argument,
-                      "RefineSettings::distance must be sampson or orthogonal");
+                      "RefineSettings::distance must be sampson, orthogonal or calibrated");
   Vector9<Scalar> t0 = calibration_parameters(start);
   const Scalar det = t0[3] * t0[6] * t0[8];
   if (!(std::abs(det) > 0) || !std::isfinite(det))

@@ -79,6 +79,18 @@ class FitReport:
     def model(self) -> str: ...
     @property
     def polished(self) -> bool: ...
+    @property
+    def noise_frame(self) -> str: ...
+    @property
+    def noise_frame_tested(self) -> bool: ...
+    @property
+    def sensor_cost(self) -> float: ...
+    @property
+    def field_cost(self) -> float: ...
+    @property
+    def noise_frame_log_lr(self) -> float: ...
+    @property
+    def noise_frame_z(self) -> float: ...
 
 def fit_plane(
     samples: npt.ArrayLike,
@@ -111,6 +123,7 @@ def fit_method(
     refine_tolerance: float = 1e-10,
     refine_initial_damping: float = 0.0001,
     refine_distance: str = "sampson",
+    select_noise_frame: bool = True,
     refuse_planar: bool = True,
     diagnose: bool = False,
     dtype: str = "float64",

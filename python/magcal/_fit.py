@@ -238,8 +238,8 @@ REFINE_OPTIONS: Mapping[str, Any] = MappingProxyType(
 )
 ALS_OPTIONS: Mapping[str, Any] = MappingProxyType({"als_noise_sigma": 0.0, "als_max_evaluations": 200})
 QUALITIES = ("sampson", "norm_spread")
-REFINE_DISTANCES = ("sampson", "orthogonal")
-_BOOL_OPTIONS = ("refine", "refuse_planar", "diagnose")
+REFINE_DISTANCES = ("sampson", "orthogonal", "calibrated")
+_BOOL_OPTIONS = ("refine", "refuse_planar", "diagnose", "select_noise_frame")
 _INT_OPTIONS = ("refine_max_iterations", "als_max_evaluations")
 _FLOAT_OPTIONS = ("refine_tolerance", "refine_initial_damping", "als_noise_sigma")
 
@@ -274,7 +274,8 @@ def _core_kwargs(opts: Dict[str, Any]) -> Dict[str, Any]:
     if "refine_distance" in opts:
         if opts["refine_distance"] not in REFINE_DISTANCES:
             raise ValueError(
-                f"option 'refine_distance' must be 'sampson' or 'orthogonal', got {opts['refine_distance']!r}"
+                "option 'refine_distance' must be 'sampson', 'orthogonal' or 'calibrated', "
+                f"got {opts['refine_distance']!r}"
             )
         kw["refine_distance"] = str(opts["refine_distance"])
     return kw
@@ -357,7 +358,7 @@ SINGLE_ELLIPSE_MODEL = "li-griffiths (single ellipse)"
 @_method(
     "auto",
     "the default: ALS, Li-Griffiths and sphere starts refined geometrically (Sampson, then orthogonal distance), with a coverage verdict",
-    {**ALS_OPTIONS, **REFINE_OPTIONS, "refuse_planar": False, "diagnose": True},
+    {**ALS_OPTIONS, **REFINE_OPTIONS, "select_noise_frame": True, "refuse_planar": False, "diagnose": True},
 )
 def _run_auto(
     samples: Any, opts: Dict[str, Any], field: float, seed: int, dtype: str
@@ -371,6 +372,19 @@ def _run_auto(
     # samples").
     diag["model"] = report.model
     diag["polished"] = bool(report.polished)
+    # AutoFit::noise_frame: "sensor" (orthogonal distance) or "field"
+    # (calibrated-frame distance), whichever fit the samples favour; None
+    # when auto did not report a refinement.
+    diag["noise_frame"] = report.noise_frame or None
+    if report.noise_frame_tested:
+        # compare_noise_frames: the two fits' comparable costs, the log
+        # likelihood ratio field / sensor and Vuong's z (field kept above 1.96).
+        diag["noise_frame_test"] = {
+            "sensor_cost": _number(report.sensor_cost),
+            "field_cost": _number(report.field_cost),
+            "log_likelihood_ratio": _number(report.noise_frame_log_lr),
+            "z": _number(report.noise_frame_z),
+        }
     single_ellipse = report.model == SINGLE_ELLIPSE_MODEL
     if diag.get("verdict") == "degenerate" or single_ellipse:
         # Single-plane samples (refuse_planar=False): the calibration is
@@ -514,12 +528,15 @@ dtype : {{"float64", "float32"}}
         refine_tolerance : float, default {REFINE_OPTIONS["refine_tolerance"]!r}
         refine_initial_damping : float, default {REFINE_OPTIONS["refine_initial_damping"]!r}
             RefineSettings of the refinement.
-        refine_distance : {{"sampson", "orthogonal"}}, default "sampson"
-            The distance the refinement minimises: the Sampson distance or the
-            exact orthogonal distance (maximum likelihood for isotropic noise).
-            For ``"auto"``, ``"orthogonal"`` refines every start on it; by
-            default auto refines on the Sampson distance and polishes the
-            chosen fit on the orthogonal one where the starts agree.
+        refine_distance : {{"sampson", "orthogonal", "calibrated"}}, default "sampson"
+            The distance the refinement minimises: the Sampson distance, the
+            exact orthogonal distance (maximum likelihood for isotropic sensor
+            noise) or the calibrated-frame distance (maximum likelihood for
+            noise in the field: disturbances, nonlinearity). For ``"auto"``,
+            ``"orthogonal"`` or ``"calibrated"`` refines every start on it; by
+            default auto refines on the Sampson distance, polishes the chosen
+            fit on the orthogonal one where the starts agree, and then
+            chooses the noise frame (``select_noise_frame``).
         refuse_planar : bool, default {_COMMON["refuse_planar"]}
             Refuse samples that span a single plane (CalibrationError with
             code "degenerate") instead of an undetermined 3-D calibration.
@@ -536,6 +553,13 @@ dtype : {{"float64", "float32"}}
     ``method="auto"`` (the default; the most accurate in
     docs/benchmarks.md, "Accuracy")
         The ALS and refinement options above, and
+        select_noise_frame : bool, default True
+            Where the starts agree, also fit with the noise in the field
+            (``refine_distance="calibrated"``) and keep that fit where
+            Vuong's test finds it significantly likelier than the orthogonal
+            one (z > 1.96; diagnostics["noise_frame"]: "sensor" or "field";
+            diagnostics["noise_frame_test"]: costs, log likelihood ratio and
+            z; docs/methods.md, "Noise frame").
         refuse_planar : bool, default False
             False: samples that span a single plane (a turntable, a vehicle
             that barely tilts) still get a calibration, valid only near the

@@ -38,6 +38,11 @@ struct FitReport {
   // magcal::AutoFit::model (fit_method(..., "auto") only).
   std::string model;
   bool polished = false;
+  std::string noise_frame;  // AutoFit::noise_frame (auto, refined model only)
+  // AutoFit::noise_frames (compare_noise_frames); noise_frame_tested false
+  // when no comparison was made.
+  bool noise_frame_tested = false;
+  double sensor_cost = 0, field_cost = 0, noise_frame_log_lr = 0, noise_frame_z = 0;
 };
 
 template <class S>
@@ -66,6 +71,12 @@ FitReport to_python(const MethodFit<S>& r) {
   FitReport o = to_python(r.report);
   if (r.is_auto) o.model = magcal::auto_model_name(r.model);
   o.polished = r.polished;
+  o.noise_frame = r.noise_frame;
+  o.noise_frame_tested = r.noise_frame_tested;
+  o.sensor_cost = r.sensor_cost;
+  o.field_cost = r.field_cost;
+  o.noise_frame_log_lr = r.noise_frame_log_lr;
+  o.noise_frame_z = r.noise_frame_z;
   if (!r.diagnosed) return o;
   const magcal::Diagnostics<S>& d = r.diagnostics;
   o.verdict = magcal::verdict_name(d.verdict);
@@ -169,10 +180,15 @@ refine : bool
     MethodOptions.refine: refine the result geometrically ("auto" always does).
 refine_max_iterations, refine_tolerance, refine_initial_damping
     RefineSettings of the refinement.
-refine_distance : {"sampson", "orthogonal"}
-    RefineSettings.distance: the residual the refinement minimises. For
-    "auto", "orthogonal" refines every start on it (the default refines on
-    the Sampson distance and polishes the chosen fit on the orthogonal one).
+refine_distance : {"sampson", "orthogonal", "calibrated"}
+    RefineSettings.distance: the residual the refinement minimises
+    ("calibrated": the distance in the calibrated frame, maximum likelihood
+    for noise in the field). For "auto", "orthogonal" or "calibrated" refines
+    every start on it (the default refines on the Sampson distance, polishes
+    the chosen fit on the orthogonal one and then chooses the noise frame).
+select_noise_frame : bool
+    MethodOptions.select_noise_frame: "auto" also fits with the noise in the
+    field and keeps it where Vuong's test finds it significantly likelier.
 refuse_planar : bool
     MethodOptions.refuse_planar: refuse samples spanning a single plane.
 diagnose : bool
@@ -281,6 +297,23 @@ magcal.fit() turns it into a Calibration; this class is the raw report.
       .def_readonly("polished", &FitReport::polished,
                     "auto only: the refined calibration was polished on the orthogonal distance "
                     "(AutoFit::polished: the starts' Sampson refinements agreed).")
+      .def_readonly("noise_frame", &FitReport::noise_frame,
+                    "auto only: where the reported refinement puts the noise (AutoFit::noise_frame): "
+                    "sensor or field; empty for the other methods and auto's non-refined models.")
+      .def_readonly("noise_frame_tested", &FitReport::noise_frame_tested,
+                    "auto only: the sensor- and field-noise fits were compared "
+                    "(AutoFit::noise_frames.ok); the four values below are 0 otherwise.")
+      .def_readonly("sensor_cost", &FitReport::sensor_cost,
+                    "NoiseFrameComparison::sensor_cost: the orthogonal fit's sum of squared "
+                    "distances, input units^2.")
+      .def_readonly("field_cost", &FitReport::field_cost,
+                    "NoiseFrameComparison::field_cost: the calibrated-frame fit's comparable cost, "
+                    "input units^2.")
+      .def_readonly("noise_frame_log_lr", &FitReport::noise_frame_log_lr,
+                    "NoiseFrameComparison::log_likelihood_ratio: log L_field - log L_sensor.")
+      .def_readonly("noise_frame_z", &FitReport::noise_frame_z,
+                    "NoiseFrameComparison::z: Vuong's statistic (field kept above "
+                    "AutoSettings::noise_frame_z = 1.96).")
       .def("__repr__", [](const FitReport& r) {
         return py::str("<FitReport n_samples={} norm_spread={!r} dtype={}>")
             .format(r.n_samples, r.norm_spread, r.dtype);
@@ -387,8 +420,8 @@ CalibrationError
          double field, const std::string& path, const std::string& quality,
          double als_noise_sigma, int als_max_evaluations, bool refine, int refine_max_iterations,
          double refine_tolerance, double refine_initial_damping,
-         const std::string& refine_distance, bool refuse_planar, bool diagnose,
-         const std::string& dtype) {
+         const std::string& refine_distance, bool select_noise_frame, bool refuse_planar,
+         bool diagnose, const std::string& dtype) {
         const bool f32 = parse_float32(dtype);
         magcal::Method meth = magcal::Method::automatic;
         if (!magcal::parse_method(method.c_str(), meth))
@@ -415,10 +448,14 @@ CalibrationError
           opt.refinement.distance = magcal::RefineDistance::sampson;
         } else if (refine_distance == "orthogonal") {
           opt.refinement.distance = magcal::RefineDistance::orthogonal;
+        } else if (refine_distance == "calibrated") {
+          opt.refinement.distance = magcal::RefineDistance::calibrated;
         } else {
-          throw py::value_error("refine_distance must be 'sampson' or 'orthogonal', got '" +
-                                refine_distance + "'");
+          throw py::value_error(
+              "refine_distance must be 'sampson', 'orthogonal' or 'calibrated', got '" +
+              refine_distance + "'");
         }
+        opt.select_noise_frame = select_noise_frame;
         opt.refuse_planar = refuse_planar;
         const Rows rows(samples, "samples");
         return rows.visit([&](const auto& X) {
@@ -445,6 +482,7 @@ CalibrationError
       py::arg("refine_tolerance") = defaults.refinement.tolerance,
       py::arg("refine_initial_damping") = defaults.refinement.initial_damping,
       py::arg("refine_distance") = "sampson",
+      py::arg("select_noise_frame") = defaults.select_noise_frame,
       py::arg("refuse_planar") = defaults.refuse_planar, py::arg("diagnose") = false,
       py::arg("dtype") = "float64", kFitMethodDoc);
 }

@@ -6,9 +6,11 @@
 // refinement (Sampson and orthogonal distance) must not allocate at all.
 // Plain main (no Catch2): Catch2 itself allocates.
 #include <atomic>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <new>
+#include <string>
 
 #include <magcal/magcal.hpp>
 
@@ -110,20 +112,24 @@ int main() {
     magcal::Calibration<double> start;
     start.G = Eigen::Vector3d(1 / 1.25, 1 / 0.85, 1 / 1.1).asDiagonal();
     start.b = Eigen::Vector3d(0.25, -0.05, 0.15);
-    for (const auto d : {magcal::RefineDistance::sampson, magcal::RefineDistance::orthogonal}) {
+    for (const auto d : {magcal::RefineDistance::sampson, magcal::RefineDistance::orthogonal,
+                         magcal::RefineDistance::calibrated}) {
       magcal::RefineSettings rs;
       rs.distance = d;
       const long before = g_allocs.load();
       const auto r = magcal::refine(X, start, rs);
       const long n = g_allocs.load() - before;
-      std::printf("refine (%s): %ld allocations, %d passes\n",
-                  d == magcal::RefineDistance::sampson ? "sampson" : "orthogonal", n,
+      const char* name = magcal::refine_distance_name(d);
+      std::printf("refine (%s): %ld allocations, %d passes\n", name, n,
                   r.ok() ? r->iterations : -1);
       check(r.ok() && (r->calibration.b - Eigen::Vector3d(0.3, -0.1, 0.2)).norm() < 1e-6,
             "the refinement recovers the ellipsoid");
-      check(n == 0, d == magcal::RefineDistance::sampson ? "no allocation in refine (Sampson)"
-                                                         : "no allocation in refine (orthogonal)");
+      check(n == 0, (std::string("no allocation in refine (") + name + ")").c_str());
     }
+    // The noise-frame comparison reads the samples without a copy.
+    const long before = g_allocs.load();
+    const auto cmp = magcal::compare_noise_frames(X, start, start);
+    check(g_allocs.load() == before && cmp.ok, "no allocation in compare_noise_frames");
   }
   return failures == 0 ? 0 : 1;
 }

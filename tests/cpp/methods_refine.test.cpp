@@ -1,7 +1,9 @@
 // Geometric refinement (Sampson and orthogonal distance, Levenberg-Marquardt),
 // auto's orthogonal polish, and the uncertainty the refinement predicts.
 #include <cmath>
+#include <limits>
 #include <random>
+#include <string>
 
 #include <magcal/als.hpp>
 #include <magcal/auto_fit.hpp>
@@ -227,6 +229,190 @@ TEST_CASE("orthogonal refinement removes the Sampson fit's shape bias", "[method
   CHECK(mean_s.cwiseQuotient(se).cwiseAbs().maxCoeff() > 4);  // the data show the bias
   CHECK(mean_o.cwiseQuotient(se).cwiseAbs().maxCoeff() < 3);
   CHECK(mean_o.norm() < 0.5 * mean_s.norm());
+}
+
+TEST_CASE("calibrated residual: the calibrated-frame distance in raw units", "[methods]") {
+  // A sphere of radius R: G = I / R, det^(1/3) = 1 / R, r = |x - c| - R.
+  Calibration<double> s;
+  s.G = Eigen::Matrix3d::Identity() / 2.0;
+  s.b = Eigen::Vector3d(1, 2, 3);
+  const Vector9<double> ts = calibration_parameters(s);
+  for (const double d : {-1.5, 0.01, 4.0})
+    CHECK(calibrated_residual<double>(s.b + Eigen::Vector3d(0.6, 0, 0.8) * (2 + d), ts, 1.0) ==
+          Approx(d).margin(1e-12));
+  // Invariant to the field scale: G and field scaled together.
+  const auto c = make(Coverage::full, 20, 0.02, 3);
+  const Vector9<double> t0 = calibration_parameters(methods_test::truth(c));
+  Vector9<double> t48 = t0;
+  t48.tail<6>() *= 48.5;
+  const Eigen::Vector3d x0 = c.X.row(0).transpose();
+  CHECK(calibrated_residual<double>(x0, t48, 48.5) ==
+        Approx(calibrated_residual<double>(x0, t0, 1.0)).epsilon(1e-12));
+  // A G with a non-positive diagonal product has no radius: NaN.
+  Vector9<double> bad = t0;
+  bad[6] = 0;
+  CHECK(std::isnan(calibrated_residual<double>(x0, bad, 1.0)));
+  std::mt19937_64 rng(23);
+  std::normal_distribution<double> nd;
+  for (int trial = 0; trial < 8; ++trial) {
+    Vector9<double> th = t0;
+    for (int i = 0; i < 9; ++i) th[i] += 0.05 * nd(rng);
+    const double field = trial % 2 ? 48.5 : 1.0;
+    th.tail<6>() *= field;
+    const Eigen::Vector3d x = c.X.row(trial).transpose();
+    check_jacobian(calibrated_residual<double>, x, th, field, 1e-6, 1e-9);
+  }
+}
+
+TEST_CASE("for a sphere both noise models give the orthogonal cost", "[methods]") {
+  // G = (F / R) I: every normal is radial, |G^T y| / |y| = F / R, and
+  // sum (|G (x - c)| - F)^2 (R / F)^2 = sum (|x - c| - R)^2: equally likely.
+  const auto c = make(Coverage::full, 50, 0.05, 4);
+  Calibration<double> s;
+  s.field = 48.5;
+  s.G = Eigen::Matrix3d::Identity() * (s.field / 1.3);
+  s.b = Eigen::Vector3d(0.4, -0.25, 0.6);
+  double ortho = 0;
+  for (int i = 0; i < c.X.rows(); ++i) {
+    const double d = (c.X.row(i).transpose() - s.b).norm() - 1.3;
+    ortho += d * d;
+  }
+  const auto cmp = compare_noise_frames(c.X, s, s);
+  REQUIRE(cmp.ok);
+  CHECK(cmp.sensor_cost == Approx(ortho).epsilon(1e-12));
+  CHECK(cmp.field_cost == Approx(ortho).epsilon(1e-12));
+  CHECK(cmp.log_likelihood_ratio == Approx(0).margin(1e-9));
+  // Not finite or not positive: no comparison.
+  Calibration<double> bad = s;
+  bad.G(1, 1) = std::numeric_limits<double>::quiet_NaN();
+  CHECK_FALSE(compare_noise_frames(c.X, s, bad).ok);
+  CHECK_FALSE(compare_noise_frames(c.X, bad, s).ok);
+}
+
+namespace {
+
+/// A strong distortion (axes 0.6 - 1.5), where the two noise models differ.
+Eigen::Matrix3d strong_K() {
+  Eigen::Matrix3d K;
+  K << 1.5, 0.15, -0.1,  //
+      0.0, 0.6, 0.1,     //
+      0.05, -0.05, 1.0;
+  return K;
+}
+
+magcal_test::Case noise_case(bool field_noise, Coverage cov, std::uint64_t seed) {
+  magcal_test::Spec sp;
+  sp.coverage = cov;
+  sp.n = 1000;
+  sp.noise = 0.03;
+  sp.cap_deg = 90;
+  sp.seed = seed;
+  sp.field_noise = field_noise;
+  return magcal_test::make_case(sp, strong_K());
+}
+
+}  // namespace
+
+TEST_CASE("each noise frame's fit wins on its own noise, and auto tells them apart",
+          "[methods]") {
+  // Sensor noise (m_b = K m + b + w) or field noise (m_b = K (m + w) + b),
+  // 3 %, axes 0.6 - 1.5, full sphere and hemisphere, 40 seeds each. The
+  // orthogonal fit is maximum likelihood for the first, the calibrated-frame
+  // fit for the second: each must have the smaller mean shape and bias error
+  // on its own data, and auto's test (compare_noise_frames, Vuong's z above
+  // 1.96) must pick the right frame.
+  RefineSettings ortho, calib;
+  ortho.distance = RefineDistance::orthogonal;
+  calib.distance = RefineDistance::calibrated;
+  for (const Coverage cov : {Coverage::full, Coverage::cap}) {
+    for (const bool field_noise : {false, true}) {
+      const int seeds = 40;
+      double shape_o = 0, shape_c = 0, bias_o = 0, bias_c = 0;
+      int right = 0, compared = 0, profiled_favours_sensor = 0;
+      for (int k = 0; k < seeds; ++k) {
+        const auto c = noise_case(field_noise, cov, 700 + static_cast<std::uint64_t>(k));
+        const auto start = fit_als<double>(c.X);
+        REQUIRE(start.ok());
+        const auto ro = refine(c.X, start->calibration, ortho);
+        const auto rc = refine(c.X, start->calibration, calib);
+        REQUIRE(ro.ok());
+        REQUIRE(rc.ok());
+        CHECK(rc->converged);
+        shape_o += shape_error(ro->calibration, c) / seeds;
+        shape_c += shape_error(rc->calibration, c) / seeds;
+        bias_o += bias_error(ro->calibration, c) / seeds;
+        bias_c += bias_error(rc->calibration, c) / seeds;
+        // The profiled cost is not a fair comparison (docs/methods.md).
+        profiled_favours_sensor += rc->cost > ro->cost;
+        const auto a = run_auto<double>(c.X);
+        REQUIRE(a.ok());
+        if (!a->noise_frames.ok) continue;
+        ++compared;
+        CHECK((a->noise_frame == NoiseFrame::field) == (a->noise_frames.z > 1.96));
+        right += (a->noise_frame == NoiseFrame::field) == field_noise;
+      }
+      INFO("coverage " << (cov == Coverage::full ? "full" : "hemisphere") << ", "
+                       << (field_noise ? "field" : "sensor") << " noise: shape orthogonal "
+                       << shape_o << " calibrated " << shape_c << ", bias orthogonal " << bias_o
+                       << " calibrated " << bias_c << ", frame right " << right << "/"
+                       << compared);
+      CHECK(compared >= seeds - 1);
+      CHECK(right >= compared - 1);
+      if (field_noise && cov == Coverage::full) CHECK(profiled_favours_sensor >= seeds - 2);
+      if (field_noise) {
+        CHECK(shape_c < shape_o);
+        CHECK(bias_c < bias_o);
+      } else {
+        CHECK(shape_o < shape_c);
+        CHECK(bias_o < bias_c);
+      }
+    }
+  }
+}
+
+TEST_CASE("auto's noise-frame choice can be turned off", "[methods]") {
+  const auto c = noise_case(true, Coverage::full, 41);
+  const auto a = run_auto<double>(c.X);
+  REQUIRE(a.ok());
+  REQUIRE(a->polished);
+  CHECK(a->noise_frame == NoiseFrame::field);
+  CHECK(std::string(a->model_reason).find("field") != std::string::npos);
+  AutoSettings off;
+  off.select_noise_frame = false;
+  const auto s = run_auto<double>(c.X, off);
+  REQUIRE(s.ok());
+  CHECK(s->noise_frame == NoiseFrame::sensor);
+  CHECK_FALSE(s->noise_frames.ok);
+  // The field-frame report is the calibrated-frame refinement of the
+  // orthogonal fit.
+  RefineSettings calib;
+  calib.distance = RefineDistance::calibrated;
+  const auto rc = refine(c.X, s->report.calibration, calib);
+  REQUIRE(rc.ok());
+  CHECK((rc->calibration.b - a->report.calibration.b).norm() < 1e-8);
+  const auto cmp = compare_noise_frames(c.X, s->report.calibration, rc->calibration);
+  CHECK(a->noise_frames.z == Approx(cmp.z).epsilon(1e-6));
+  CHECK(a->noise_frames.field_cost == Approx(cmp.field_cost).epsilon(1e-9));
+  // The orthogonal cost recomputed from the raw samples is refine()'s.
+  CHECK(cmp.sensor_cost == Approx(s->refined.cost).epsilon(1e-9));
+  // float: the same choice and, to float precision, the same calibration.
+  // float's refinements agree only to its rounding times the problem's
+  // condition, above the default polish gate here (docs/methods.md, "auto"),
+  // so the gate is widened as a float user would.
+  const Eigen::MatrixXf Xf = c.X.cast<float>();
+  AutoSettings wide;
+  wide.polish_agreement = 1e-3;
+  const auto af = run_auto<float>(Xf, wide);
+  REQUIRE(af.ok());
+  REQUIRE(af->polished);
+  CHECK(af->noise_frame == NoiseFrame::field);
+  CHECK((af->report.calibration.b.cast<double>() - a->report.calibration.b).norm() < 1e-4);
+  // A distance refine() does not know is refused with a reason.
+  RefineSettings unknown;
+  unknown.distance = static_cast<RefineDistance>(9);
+  const auto ru = refine(c.X, s->report.calibration, unknown);
+  REQUIRE_FALSE(ru.ok());
+  CHECK(ru.error().code == ErrorCode::invalid_argument);
 }
 
 TEST_CASE("auto polishes on the orthogonal distance only where the starts agree", "[methods]") {

@@ -26,6 +26,9 @@ struct Spec {
   double tilt_deg = 20.0;
   double inclination_deg = 60.0;  ///< dip of the Earth field (vehicle/plane cases)
   std::uint64_t seed = 1;
+  /// Noise in the field, before the distortion: m_b = K (m_n + w) + b
+  /// (disturbances), instead of in the sensor, m_b = K m_n + b + w.
+  bool field_noise = false;
 };
 
 struct Case {
@@ -107,7 +110,10 @@ inline Case make_case(const Spec& s, const Eigen::Matrix3d& K = default_K(),
     const Eigen::Vector3d mn = s.field * u;
     const Eigen::Vector3d w(nd(rng), nd(rng), nd(rng));
     c.truth.row(i) = mn.transpose();
-    c.X.row(i) = (K * mn + c.b + s.noise * s.field * w).transpose();
+    const Eigen::Vector3d e = s.noise * s.field * w;
+    c.X.row(i) = (s.field_noise ? Eigen::Vector3d(K * (mn + e) + c.b)
+                                : Eigen::Vector3d(K * mn + c.b + e))
+                     .transpose();
   }
   return c;
 }

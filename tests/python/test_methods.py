@@ -202,6 +202,42 @@ def test_refine_distance_and_polish(noisy):
         _core.fit_method(X, "auto", refine_distance="euclid")
 
 
+def _field_noise(seed, noise=0.03, n=1500):
+    """m_b = K (m + w) + b: the noise in the field, before the distortion."""
+    rng = np.random.default_rng(seed)
+    K = synth.rotation(rng) @ np.diag([1.5, 1.0, 0.6]) @ synth.rotation(rng)
+    b = np.array([0.3, -0.2, 0.15])
+    m = synth.unit_vectors(rng, n)
+    return (m + noise * rng.normal(size=m.shape)) @ K.T + b, synth.Truth(K=K, b=b, noise=noise, radius=1.0)
+
+
+def test_noise_frame():
+    """auto keeps the likelier noise model: field noise -> the calibrated-frame
+    fit, which is nearer the truth there; sensor noise -> the orthogonal fit."""
+    X, truth = _field_noise(5)
+    auto = magcal.fit(X, "auto")
+    d = auto.diagnostics
+    assert d["noise_frame"] == "field"
+    t = d["noise_frame_test"]
+    assert t["field_cost"] < t["sensor_cost"] and t["z"] > 1.96
+    assert t["log_likelihood_ratio"] == pytest.approx(len(X) / 2 * np.log(t["sensor_cost"] / t["field_cost"]))
+    sensor = magcal.fit(X, "auto", select_noise_frame=False)
+    assert sensor.diagnostics["noise_frame"] == "sensor"
+    assert "noise_frame_test" not in sensor.diagnostics
+    assert rel(auto.H, truth.H()) < rel(sensor.H, truth.H())
+    # The field-frame report is the calibrated-frame refinement's minimum.
+    calib = magcal.fit(X, "als", refine=True, refine_distance="calibrated")
+    np.testing.assert_allclose(calib.b, auto.b, atol=1e-6)
+    assert magcal.fit(X, "auto", refine_distance="calibrated").diagnostics["noise_frame"] == "field"
+    Xs, _ = synth.make(1500, seed=5, scales=(1.5, 1.0, 0.6), noise=0.03)
+    ds = magcal.fit(Xs, "auto").diagnostics
+    assert ds["noise_frame"] == "sensor" and ds["noise_frame_test"]["z"] < 1.96
+    with pytest.raises(TypeError, match="True or False"):
+        magcal.fit(X, "auto", select_noise_frame="yes")
+    with pytest.raises(TypeError, match="unknown option"):
+        magcal.fit(X, "als", select_noise_frame=True)
+
+
 def test_error_paths(noisy):
     X, _ = noisy
     with pytest.raises(TypeError, match="unknown option"):
