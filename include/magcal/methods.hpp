@@ -78,13 +78,13 @@ struct MethodOptions {
   /// 3-D calibration those samples do not determine.
   bool refuse_planar = true;
   /// For auto: choose between noise in the sensor and noise in the field by
-  /// likelihood (AutoSettings::select_noise_frame).
+  /// Vuong's likelihood-ratio test (AutoSettings::select_noise_frame).
   bool select_noise_frame = true;
 };
 
 /// The AutoSettings of fit_method(X, Method::automatic, opt): field, ALS,
-/// refinement, refuse_planar and select_noise_frame from `opt`, the other members at their
-/// defaults.
+/// refinement, refuse_planar and select_noise_frame from `opt`, the other
+/// members at their defaults.
 inline AutoSettings auto_settings(const MethodOptions& opt) {
   AutoSettings set;
   set.fit = opt.fit;

@@ -189,6 +189,32 @@ def test_predicted_heading_error_matches_measured_within_1_5(case, n, noise):
     assert 1 / 1.5 < ratio < 1.5, (ratio, np.mean(meas), np.mean(pred))
 
 
+@pytest.mark.parametrize("cap", [False, True])
+def test_predicted_heading_error_holds_with_noise_in_the_field(cap):
+    # Noise before the distortion, m_b = K (m + w) + b, 3 %, axes 0.6 - 1.5:
+    # auto keeps the field-noise fit (docs/methods.md, "Noise frame"), and the
+    # covariance of that refinement predicts its heading error within 1.5x.
+    K = np.array([[1.5, 0.15, -0.1], [0.0, 0.6, 0.1], [0.05, -0.05, 1.0]])
+    b = np.array([0.4, -0.25, 0.6])
+    R = A.test_attitudes(30.0, tilt_steps=3)
+    pred, meas, field = [], [], 0
+    for seed in range(16):
+        rng = np.random.default_rng(500 + seed)
+        u = rng.normal(size=(1000, 3))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        if cap:
+            u[:, 2] = np.abs(u[:, 2])  # a hemisphere
+        X = (u + 0.03 * rng.normal(size=u.shape)) @ K.T + b
+        cal = magcal.fit(X)
+        field += cal.diagnostics["noise_frame"] == "field"
+        pred.append(cal.diagnostics["heading_rms_deg"])
+        e = A.heading_errors(np.asarray(cal.G), np.asarray(cal.b), K, b, R)
+        meas.append(np.sqrt(np.mean(e**2)))
+    assert field >= 15
+    ratio = np.sqrt(np.mean(np.square(meas))) / np.sqrt(np.mean(np.square(pred)))
+    assert 1 / 1.5 < ratio < 1.5, (ratio, np.mean(meas), np.mean(pred))
+
+
 def test_heading_error_metric_is_zero_for_the_truth_up_to_rotation():
     c = CASE["tilt20"]
     X, K, b = A.make_samples(c, 300, 0.01, 1)
