@@ -357,7 +357,7 @@ SINGLE_ELLIPSE_MODEL = "li-griffiths (single ellipse)"
 
 @_method(
     "auto",
-    "the default: ALS, Li-Griffiths and sphere starts refined geometrically (Sampson, then orthogonal distance), with a coverage verdict",
+    "the default: ALS, Li-Griffiths and sphere starts refined geometrically (Sampson, then orthogonal distance; noise in the sensor or the field, by likelihood), with a coverage verdict",
     {**ALS_OPTIONS, **REFINE_OPTIONS, "select_noise_frame": True, "refuse_planar": False, "diagnose": True},
 )
 def _run_auto(
