@@ -355,7 +355,7 @@ TEST_CASE("each noise frame's fit wins on its own noise, and auto tells them apa
                        << (field_noise ? "field" : "sensor") << " noise: shape orthogonal "
                        << shape_o << " calibrated " << shape_c << ", bias orthogonal " << bias_o
                        << " calibrated " << bias_c << ", frame right " << right << "/"
-                       << compared);
+                       << compared << ", profiled cost favours sensor " << profiled_favours_sensor);
       CHECK(compared >= seeds - 1);
       CHECK(right >= compared - 1);
       if (field_noise && cov == Coverage::full) CHECK(profiled_favours_sensor >= seeds - 2);
