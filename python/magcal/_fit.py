@@ -373,8 +373,8 @@ def _run_auto(
     diag["model"] = report.model
     diag["polished"] = bool(report.polished)
     # AutoFit::noise_frame: "sensor" (orthogonal distance) or "field"
-    # (calibrated-frame distance), whichever fit the samples favour; None
-    # when auto did not report a refinement.
+    # (calibrated-frame distance, kept where Vuong's test finds it
+    # significantly likelier); None when auto did not report a refinement.
     diag["noise_frame"] = report.noise_frame or None
     if report.noise_frame_tested:
         # compare_noise_frames: the two fits' comparable costs, the log
