@@ -9,11 +9,15 @@ else()
 endif()
 
 file(GLOB MAGCAL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/*.test.cpp)
-# The heavy method templates, instantiated once (cpp/methods_instances.hpp)
-# and shared by the test runner and the fuzz-corpus replay (tests/fuzz).
+# The heavy templates, instantiated once (cpp/methods_instances.hpp,
+# cpp/test_util.hpp) and shared by the test runner and the fuzz-corpus
+# replay (tests/fuzz), which would otherwise compile them again.
 set(_magcal_method_instances
   ${CMAKE_CURRENT_SOURCE_DIR}/cpp/instances_methods_double.test.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/instances_methods_float.test.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/instances_methods_float.test.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/instances_double.test.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/instances_float.test.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/instances_solver.test.cpp)
 list(REMOVE_ITEM MAGCAL_TEST_SOURCES ${_magcal_method_instances})
 add_library(magcal_method_instances OBJECT ${_magcal_method_instances})
 target_link_libraries(magcal_method_instances PRIVATE magcal_dev)
@@ -61,7 +65,11 @@ add_test(NAME install_and_consume
 endif()
 
 # No heap allocation inside a GA generation: a separate executable, since it
-# replaces the global operator new/delete with counting versions.
+# replaces the global operator new/delete with counting versions. Not in the
+# sanitizer build: it counts allocations, which is not what the sanitizers
+# check, and the Release build runs it (40 s of compile time saved).
+if(NOT MAGCAL_SANITIZE)
 add_executable(magcal_alloc_test alloc/ga_no_alloc.cpp)
 target_link_libraries(magcal_alloc_test PRIVATE magcal_dev)
 add_test(NAME ga_no_allocation_per_generation COMMAND magcal_alloc_test)
+endif()

@@ -399,10 +399,11 @@ TEST_CASE("auto's noise-frame choice can be turned off", "[methods]") {
   // float's refinements agree only to its rounding times the problem's
   // condition, above the default polish gate here (docs/methods.md, "auto"),
   // so the gate is widened as a float user would.
-  const Eigen::MatrixXf Xf = c.X.cast<float>();
+  // (Computed in float from the double samples: the instantiation the test
+  // runner shares, methods_instances.hpp.)
   AutoSettings wide;
   wide.polish_agreement = 1e-3;
-  const auto af = run_auto<float>(Xf, wide);
+  const auto af = run_auto<float>(c.X, wide);
   REQUIRE(af.ok());
   REQUIRE(af->polished);
   CHECK(af->noise_frame == NoiseFrame::field);

@@ -25,9 +25,10 @@
 
 #include <magcal/magcal.hpp>
 #ifdef MAGCAL_FUZZ_SHARED_INSTANCES
-// The corpus replay links the method instantiations of the test runner
-// (tests/cpp/instances_methods_*.test.cpp) instead of compiling its own.
+// The corpus replay links the instantiations of the test runner
+// (tests/cpp/instances_*.test.cpp) instead of compiling its own.
 #include "methods_instances.hpp"
+#include "test_util.hpp"
 #endif
 
 namespace magcal_fuzz {
