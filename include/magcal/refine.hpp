@@ -47,6 +47,26 @@ Calibration<Scalar> parameters_to_calibration(const Vector9<Scalar>& t, Scalar f
   return c;
 }
 
+namespace detail {
+
+/// G v and G^T v for the upper-triangular G of theta (calibration_parameters
+/// order: theta[3..8] = G00 G01 G02 G11 G12 G22), without forming G.
+template <class Scalar>
+Vector3<Scalar> upper_times(const Vector9<Scalar>& t, const Vector3<Scalar>& v) {
+  return Vector3<Scalar>(t[3] * v[0] + t[4] * v[1] + t[5] * v[2], t[6] * v[1] + t[7] * v[2],
+                         t[8] * v[2]);
+}
+template <class Scalar>
+Vector3<Scalar> upper_transpose_times(const Vector9<Scalar>& t, const Vector3<Scalar>& v) {
+  return Vector3<Scalar>(t[3] * v[0], t[4] * v[0] + t[6] * v[1],
+                         t[5] * v[0] + t[7] * v[1] + t[8] * v[2]);
+}
+/// Row p and column q of G for theta[3 + m], m = 0..5.
+inline constexpr int kUpperRow[6] = {0, 0, 0, 1, 1, 2};
+inline constexpr int kUpperCol[6] = {0, 1, 2, 1, 2, 2};
+
+}  // namespace detail
+
 /// Sampson distance of a sample x to the ellipsoid ||G (x - b)|| = field, in
 /// the units of x: the algebraic residual u = ||G (x - b)||^2 - field^2
 /// divided by the norm of its gradient in x, 2 ||G^T G (x - b)||. This is the
@@ -63,11 +83,8 @@ template <class Scalar>
 Scalar sampson_residual(const Vector3<Scalar>& x, const Vector9<Scalar>& theta, Scalar field,
                         Vector9<Scalar>* jac = nullptr) {
   const Vector3<Scalar> d = x - theta.template head<3>();
-  const Scalar G00 = theta[3], G01 = theta[4], G02 = theta[5], G11 = theta[6], G12 = theta[7],
-               G22 = theta[8];
-  const Vector3<Scalar> y(G00 * d[0] + G01 * d[1] + G02 * d[2], G11 * d[1] + G12 * d[2],
-                          G22 * d[2]);
-  const Vector3<Scalar> g(G00 * y[0], G01 * y[0] + G11 * y[1], G02 * y[0] + G12 * y[1] + G22 * y[2]);
+  const Vector3<Scalar> y = detail::upper_times(theta, d);
+  const Vector3<Scalar> g = detail::upper_transpose_times(theta, y);
   const Scalar u = y.squaredNorm() - field * field;
   Scalar ng2 = g.squaredNorm();
   const Scalar floor = Constants<Scalar>::eps() * field * field * field * field;
@@ -75,18 +92,12 @@ Scalar sampson_residual(const Vector3<Scalar>& x, const Vector9<Scalar>& theta, 
   const Scalar ng = std::sqrt(ng2);
   const Scalar r = u / (2 * ng);
   if (jac) {
-    const Vector3<Scalar> w(G00 * g[0] + G01 * g[1] + G02 * g[2], G11 * g[1] + G12 * g[2],
-                            G22 * g[2]);
+    const Vector3<Scalar> w = detail::upper_times(theta, g);
     const Scalar a = Scalar(1) / ng;
     const Scalar c = u / (2 * ng2 * ng);
-    // G^T w
-    const Vector3<Scalar> Gtw(G00 * w[0], G01 * w[0] + G11 * w[1],
-                              G02 * w[0] + G12 * w[1] + G22 * w[2]);
-    jac->template head<3>() = -a * g + c * Gtw;
-    // (p, q) in theta order: (0,0) (0,1) (0,2) (1,1) (1,2) (2,2)
-    static const int P[6] = {0, 0, 0, 1, 1, 2}, Q[6] = {0, 1, 2, 1, 2, 2};
+    jac->template head<3>() = -a * g + c * detail::upper_transpose_times(theta, w);
     for (int m = 0; m < 6; ++m) {
-      const int p = P[m], q = Q[m];
+      const int p = detail::kUpperRow[m], q = detail::kUpperCol[m];
       (*jac)[3 + m] = a * y[p] * d[q] - c * (g[q] * y[p] + w[p] * d[q]);
     }
   }
@@ -162,18 +173,13 @@ Scalar orthogonal_residual_in(const Vector3<Scalar>& x, const Vector9<Scalar>& t
     // dr/dtheta = (dF/dtheta at the foot point) / |grad F at the foot point|,
     // F = ||G (p - b)||^2 - 1 (the foot point's own motion is second order).
     const Vector3<Scalar> pb = f.V * pz;
-    const Scalar G00 = theta[3], G01 = theta[4], G02 = theta[5], G11 = theta[6],
-                 G12 = theta[7], G22 = theta[8];
-    const Vector3<Scalar> y(G00 * pb[0] + G01 * pb[1] + G02 * pb[2], G11 * pb[1] + G12 * pb[2],
-                            G22 * pb[2]);
-    const Vector3<Scalar> g(G00 * y[0], G01 * y[0] + G11 * y[1],
-                            G02 * y[0] + G12 * y[1] + G22 * y[2]);
+    const Vector3<Scalar> y = upper_times(theta, pb);
+    const Vector3<Scalar> g = upper_transpose_times(theta, y);
     Scalar ng = g.norm();
     if (!(ng > eps)) ng = eps;
     const Scalar a = Scalar(1) / ng;
     jac->template head<3>() = -a * g;
-    static const int P[6] = {0, 0, 0, 1, 1, 2}, Q[6] = {0, 1, 2, 1, 2, 2};
-    for (int m = 0; m < 6; ++m) (*jac)[3 + m] = a * y[P[m]] * pb[Q[m]];
+    for (int m = 0; m < 6; ++m) (*jac)[3 + m] = a * y[kUpperRow[m]] * pb[kUpperCol[m]];
   }
   return r;
 }
@@ -228,26 +234,21 @@ Scalar orthogonal_residual(const Vector3<Scalar>& x, const Vector9<Scalar>& thet
 template <class Scalar>
 Scalar calibrated_residual(const Vector3<Scalar>& x, const Vector9<Scalar>& theta, Scalar field,
                            Vector9<Scalar>* jac = nullptr) {
-  const Scalar G00 = theta[3], G01 = theta[4], G02 = theta[5], G11 = theta[6], G12 = theta[7],
-               G22 = theta[8];
-  const Scalar det = G00 * G11 * G22;
+  const Scalar det = theta[3] * theta[6] * theta[8];
   if (!(det > 0)) return std::numeric_limits<Scalar>::quiet_NaN();
   const Scalar rho = Scalar(1) / std::cbrt(det);
   const Vector3<Scalar> d = x - theta.template head<3>();
-  const Vector3<Scalar> y(G00 * d[0] + G01 * d[1] + G02 * d[2], G11 * d[1] + G12 * d[2],
-                          G22 * d[2]);
+  const Vector3<Scalar> y = detail::upper_times(theta, d);
   const Scalar n = y.norm();
   const Scalar r = (n - field) * rho;
   if (jac) {
     const Scalar a = n > 0 ? rho / n : Scalar(0);
-    // G^T y
-    const Vector3<Scalar> g(G00 * y[0], G01 * y[0] + G11 * y[1], G02 * y[0] + G12 * y[1] + G22 * y[2]);
-    jac->template head<3>() = -a * g;
-    static const int P[6] = {0, 0, 0, 1, 1, 2}, Q[6] = {0, 1, 2, 1, 2, 2};
-    for (int m = 0; m < 6; ++m) (*jac)[3 + m] = a * y[P[m]] * d[Q[m]];
-    (*jac)[3] -= r / (3 * G00);
-    (*jac)[6] -= r / (3 * G11);
-    (*jac)[8] -= r / (3 * G22);
+    jac->template head<3>() = -a * detail::upper_transpose_times(theta, y);
+    for (int m = 0; m < 6; ++m)
+      (*jac)[3 + m] = a * y[detail::kUpperRow[m]] * d[detail::kUpperCol[m]];
+    (*jac)[3] -= r / (3 * theta[3]);  // d log det / d G_pp = 1 / G_pp
+    (*jac)[6] -= r / (3 * theta[6]);
+    (*jac)[8] -= r / (3 * theta[8]);
   }
   return r;
 }

@@ -71,12 +71,14 @@ FitReport to_python(const MethodFit<S>& r) {
   FitReport o = to_python(r.report);
   if (r.is_auto) o.model = magcal::auto_model_name(r.model);
   o.polished = r.polished;
-  o.noise_frame = r.noise_frame;
-  o.noise_frame_tested = r.noise_frame_tested;
-  o.sensor_cost = r.sensor_cost;
-  o.field_cost = r.field_cost;
-  o.noise_frame_log_lr = r.noise_frame_log_lr;
-  o.noise_frame_z = r.noise_frame_z;
+  if (r.is_auto && r.model == magcal::AutoModel::refined)
+    o.noise_frame = magcal::noise_frame_name(r.noise_frame);
+  const magcal::NoiseFrameComparison<S>& nf = r.noise_frames;
+  o.noise_frame_tested = nf.ok;
+  o.sensor_cost = static_cast<double>(nf.sensor_cost);
+  o.field_cost = static_cast<double>(nf.field_cost);
+  o.noise_frame_log_lr = static_cast<double>(nf.log_likelihood_ratio);
+  o.noise_frame_z = static_cast<double>(nf.z);
   if (!r.diagnosed) return o;
   const magcal::Diagnostics<S>& d = r.diagnostics;
   o.verdict = magcal::verdict_name(d.verdict);

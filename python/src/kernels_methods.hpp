@@ -5,8 +5,6 @@
 // holds more than one heavy template family.
 #pragma once
 
-#include <string>
-
 #include "kernels.hpp"
 #include "magcal/diagnostics.hpp"
 #include "magcal/methods.hpp"
@@ -22,10 +20,8 @@ struct MethodFit {
   bool is_auto = false;
   magcal::AutoModel model = magcal::AutoModel::refined;  ///< valid when is_auto
   bool polished = false;  ///< AutoFit::polished, for the refined model
-  std::string noise_frame;  ///< AutoFit::noise_frame name, for the refined model
-  /// AutoFit::noise_frames (compare_noise_frames), as doubles.
-  bool noise_frame_tested = false;
-  double sensor_cost = 0, field_cost = 0, noise_frame_log_lr = 0, noise_frame_z = 0;
+  magcal::NoiseFrame noise_frame = magcal::NoiseFrame::sensor;  ///< AutoFit::noise_frame
+  magcal::NoiseFrameComparison<S> noise_frames;                 ///< AutoFit::noise_frames
   bool diagnosed = false;
   magcal::Diagnostics<S> diagnostics;
 };

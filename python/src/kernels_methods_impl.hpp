@@ -19,14 +19,8 @@ magcal::Result<MethodFit<S>> fit_method_rows(const RowsMap<T>& X, magcal::Method
     out.is_auto = true;
     out.model = a->model;
     out.polished = a->polished && a->model == magcal::AutoModel::refined;
-    if (a->model == magcal::AutoModel::refined)
-      out.noise_frame = magcal::noise_frame_name(a->noise_frame);
-    const auto& nf = a->noise_frames;
-    out.noise_frame_tested = nf.ok;
-    out.sensor_cost = static_cast<double>(nf.sensor_cost);
-    out.field_cost = static_cast<double>(nf.field_cost);
-    out.noise_frame_log_lr = static_cast<double>(nf.log_likelihood_ratio);
-    out.noise_frame_z = static_cast<double>(nf.z);
+    out.noise_frame = a->noise_frame;
+    out.noise_frames = a->noise_frames;
     if (diagnose) {
       out.diagnostics = magcal::diagnose(X, a.value());
       out.diagnosed = true;
