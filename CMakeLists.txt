@@ -1,5 +1,9 @@
 cmake_minimum_required(VERSION 3.16)
-project(magcal VERSION 0.1.0 LANGUAGES CXX
+# The version lives in include/magcal/version.hpp only.
+file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/include/magcal/version.hpp _magcal_version_line
+     REGEX "^#define MAGCAL_VERSION_STRING \"[0-9.]+\"")
+string(REGEX REPLACE ".*\"([0-9.]+)\".*" "\\1" _magcal_version "${_magcal_version_line}")
+project(magcal VERSION ${_magcal_version} LANGUAGES CXX
         DESCRIPTION "Three-axis magnetometer calibration: plane-constrained ellipsoid fit and genetic plane search")
 
 option(MAGCAL_BUILD_TESTS "Build the Catch2 test suite" OFF)

@@ -25,7 +25,7 @@
 #include <vector>
 
 #include <magcal/magcal.hpp>
-#include <magcal/methods.hpp>
+#include <magcal/methods/registry.hpp>
 
 #include "synthetic.hpp"
 

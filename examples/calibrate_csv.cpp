@@ -21,7 +21,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "magcal: %s\n", err.c_str());
     return 1;
   }
-  magcal::FitOptions opt;
+  magcal::FitSettings opt;
   if (argc > 2) opt.field = std::atof(argv[2]);
   const auto t0 = std::chrono::steady_clock::now();
   const auto fit = magcal::fit_ga<double>(X, magcal::GaSettings::paper(), opt);

@@ -10,7 +10,7 @@ int main() {
     X.row(i) = (Eigen::Vector3d(1.2, 0.9, 1.0).asDiagonal() * u * 48.5 +
                 Eigen::Vector3d(12, -7, 30)).transpose();
   }
-  magcal::FitOptions opt;
+  magcal::FitSettings opt;
   opt.field = 48.5;  // scale calibrated output to 48.5 uT
   auto fit = magcal::fit_auto<double>(X, opt);  // or fit_ga(X, GaSettings::paper(), opt)
   if (!fit) { std::printf("%s\n", fit.message().c_str()); return 1; }

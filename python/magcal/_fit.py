@@ -226,7 +226,7 @@ def _run_ga(
 # ------------------------------------------- methods of magcal::fit_method
 
 #: Options shared by the fit_method methods, with the C++ defaults
-#: (MethodOptions, RefineSettings, AlsSettings; tests/python/test_methods.py
+#: (MethodSettings, RefineSettings, AlsSettings; tests/python/test_methods.py
 #: checks them against the binding's defaults).
 REFINE_OPTIONS: Mapping[str, Any] = MappingProxyType(
     {
@@ -521,7 +521,7 @@ dtype : {{"float64", "float32"}}
             How a plane's calibration is ranked (PlaneQuality).
 
     ``method="minmax"``, ``"sphere"``, ``"li-griffiths"``, ``"als"``,
-    ``"ga-scale-free"`` (MethodOptions; C++ defaults)
+    ``"ga-scale-free"`` (MethodSettings; C++ defaults)
         refine : bool, default {_COMMON["refine"]}
             Refine the result geometrically (refine.hpp).
         refine_max_iterations : int, default {REFINE_OPTIONS["refine_max_iterations"]}

@@ -10,7 +10,7 @@
 
 #include "bindings.hpp"
 #include "kernels_methods.hpp"
-#include "magcal/fit.hpp"
+#include "magcal/paper/paper_fit.hpp"
 
 namespace magcal_py {
 
@@ -98,8 +98,8 @@ FitReport to_python(const MethodFit<S>& r) {
   return o;
 }
 
-magcal::FitOptions make_options(double field, const std::string& path) {
-  magcal::FitOptions opt;
+magcal::FitSettings make_options(double field, const std::string& path) {
+  magcal::FitSettings opt;
   opt.field = field;
   if (path == "fast") {
     opt.path = magcal::PlanePath::fast;
@@ -179,7 +179,7 @@ als_noise_sigma : float
 als_max_evaluations : int
     AlsSettings.max_evaluations.
 refine : bool
-    MethodOptions.refine: refine the result geometrically ("auto" always does).
+    MethodSettings.refine: refine the result geometrically ("auto" always does).
 refine_max_iterations, refine_tolerance, refine_initial_damping
     RefineSettings of the refinement.
 refine_distance : {"sampson", "orthogonal", "calibrated"}
@@ -189,10 +189,10 @@ refine_distance : {"sampson", "orthogonal", "calibrated"}
     every start on it (the default refines on the Sampson distance, polishes
     the chosen fit on the orthogonal one and then chooses the noise frame).
 select_noise_frame : bool
-    MethodOptions.select_noise_frame: "auto" also fits with the noise in the
+    MethodSettings.select_noise_frame: "auto" also fits with the noise in the
     field and keeps it where Vuong's test finds it significantly likelier.
 refuse_planar : bool
-    MethodOptions.refuse_planar: refuse samples spanning a single plane.
+    MethodSettings.refuse_planar: refuse samples spanning a single plane.
 diagnose : bool
     Also run magcal::diagnose and fill verdict, reason and diagnosis (for
     "auto" on the same run of the pipeline: run_auto once, then
@@ -326,7 +326,7 @@ magcal.fit() turns it into a Calibration; this class is the raw report.
       [](py::handle samples, const Eigen::Vector3d& normal, double field, const std::string& path,
          const std::string& dtype) {
         const bool f32 = parse_float32(dtype);
-        const magcal::FitOptions opt = make_options(field, path);
+        const magcal::FitSettings opt = make_options(field, path);
         const Rows rows(samples, "samples");
         return run(rows, f32, [&](const auto& X, auto zero) {
           using S = decltype(zero);
@@ -342,7 +342,7 @@ magcal.fit() turns it into a Calibration; this class is the raw report.
       [](py::handle samples, const magcal::GaSettings& settings, double field,
          const std::string& path, const std::string& dtype) {
         const bool f32 = parse_float32(dtype);
-        const magcal::FitOptions opt = make_options(field, path);
+        const magcal::FitSettings opt = make_options(field, path);
         const Rows rows(samples, "samples");
         const magcal::GaSettings set = settings;  // a copy the GIL-free call owns
         return run(rows, f32, [&](const auto& X, auto zero) {
@@ -415,7 +415,7 @@ CalibrationError
     Too few samples, NaN, samples on a line, no ellipse, a bad field.
 )doc");
 
-  const magcal::MethodOptions defaults;
+  const magcal::MethodSettings defaults;
   m.def(
       "fit_method",
       [](py::handle samples, const std::string& method, std::optional<magcal::GaSettings> settings,
@@ -430,7 +430,7 @@ CalibrationError
           raise_error(magcal::make_error(magcal::ErrorCode::invalid_argument,
                                          "unknown method; use minmax, sphere, li-griffiths, als, "
                                          "ga, ga-scale-free or auto"));
-        magcal::MethodOptions opt;
+        magcal::MethodSettings opt;
         opt.fit = make_options(field, path);
         if (settings) opt.ga = *settings;
         if (quality == "sampson") {

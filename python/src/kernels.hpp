@@ -5,7 +5,7 @@
 
 #include <Eigen/Core>
 
-#include "magcal/fit.hpp"
+#include "magcal/paper/paper_fit.hpp"
 
 namespace magcal_py {
 
@@ -19,13 +19,13 @@ using RowsMap = Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, 3, Eigen::RowM
 template <class S, class T>
 magcal::Result<magcal::FitReport<S>> fit_plane_rows(const RowsMap<T>& X,
                                                     const magcal::Plane<S>& plane,
-                                                    const magcal::FitOptions& opt);
+                                                    const magcal::FitSettings& opt);
 
 /// magcal::fit_ga on samples, computed in S, samples read as T.
 template <class S, class T>
 magcal::Result<magcal::FitReport<S>> fit_ga_rows(const RowsMap<T>& X,
                                                  const magcal::GaSettings& set,
-                                                 const magcal::FitOptions& opt);
+                                                 const magcal::FitSettings& opt);
 
 /// lambda of Eq. 21 in input units for each row of `normals` into out[i]
 /// (NaN for a plane without a solution); an error when the samples cannot
@@ -45,9 +45,9 @@ magcal::Error bench_lambda_batch_rows(const RowsMap<double>& X, const RowsMap<do
 
 #define MAGCAL_PY_DECLARE_KERNELS(S, T)                                                    \
   extern template magcal::Result<magcal::FitReport<S>> fit_plane_rows<S, T>(               \
-      const RowsMap<T>&, const magcal::Plane<S>&, const magcal::FitOptions&);              \
+      const RowsMap<T>&, const magcal::Plane<S>&, const magcal::FitSettings&);              \
   extern template magcal::Result<magcal::FitReport<S>> fit_ga_rows<S, T>(                  \
-      const RowsMap<T>&, const magcal::GaSettings&, const magcal::FitOptions&);            \
+      const RowsMap<T>&, const magcal::GaSettings&, const magcal::FitSettings&);            \
   extern template magcal::Error plane_lambda_rows<S, T>(const RowsMap<T>&,                 \
                                                         const RowsMap<double>&, bool, double*);
 

@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "kernels.hpp"
-#include "magcal/plane_fit.hpp"
+#include "magcal/paper/plane_solver.hpp"
 #include "magcal/scatter.hpp"
 
 namespace magcal_py {
@@ -16,14 +16,14 @@ namespace magcal_py {
 template <class S, class T>
 magcal::Result<magcal::FitReport<S>> fit_plane_rows(const RowsMap<T>& X,
                                                     const magcal::Plane<S>& plane,
-                                                    const magcal::FitOptions& opt) {
+                                                    const magcal::FitSettings& opt) {
   return magcal::fit_plane(X, plane, opt);
 }
 
 template <class S, class T>
 magcal::Result<magcal::FitReport<S>> fit_ga_rows(const RowsMap<T>& X,
                                                  const magcal::GaSettings& set,
-                                                 const magcal::FitOptions& opt) {
+                                                 const magcal::FitSettings& opt) {
   return magcal::fit_ga<S>(X, set, opt);
 }
 
@@ -89,9 +89,9 @@ magcal::Error bench_lambda_batch_rows(const RowsMap<double>& X, const RowsMap<do
 
 #define MAGCAL_PY_INSTANTIATE_KERNELS(S, T)                                                \
   template magcal::Result<magcal::FitReport<S>> fit_plane_rows<S, T>(                      \
-      const RowsMap<T>&, const magcal::Plane<S>&, const magcal::FitOptions&);              \
+      const RowsMap<T>&, const magcal::Plane<S>&, const magcal::FitSettings&);              \
   template magcal::Result<magcal::FitReport<S>> fit_ga_rows<S, T>(                         \
-      const RowsMap<T>&, const magcal::GaSettings&, const magcal::FitOptions&);            \
+      const RowsMap<T>&, const magcal::GaSettings&, const magcal::FitSettings&);            \
   template magcal::Error plane_lambda_rows<S, T>(const RowsMap<T>&, const RowsMap<double>&, \
                                                  bool, double*);
 

@@ -6,8 +6,8 @@
 #pragma once
 
 #include "kernels.hpp"
-#include "magcal/diagnostics.hpp"
-#include "magcal/methods.hpp"
+#include "magcal/quality/diagnostics.hpp"
+#include "magcal/methods/registry.hpp"
 
 namespace magcal_py {
 
@@ -32,7 +32,7 @@ struct MethodFit {
 /// diagnose judges that run.
 template <class S, class T>
 magcal::Result<MethodFit<S>> fit_method_rows(const RowsMap<T>& X, magcal::Method method,
-                                             const magcal::MethodOptions& opt, bool diagnose);
+                                             const magcal::MethodSettings& opt, bool diagnose);
 
 /// magcal::check_not_planar on the conditioned samples (ALS noise estimate),
 /// computed in S: no error, degenerate for samples spanning a single plane,
@@ -46,7 +46,7 @@ magcal::Result<magcal::Calibration2D<S>> fit_reduced_2d_rows(const RowsMap<T>& X
 
 #define MAGCAL_PY_DECLARE_METHOD_KERNELS(S, T)                                              \
   extern template magcal::Result<MethodFit<S>> fit_method_rows<S, T>(                       \
-      const RowsMap<T>&, magcal::Method, const magcal::MethodOptions&, bool);              \
+      const RowsMap<T>&, magcal::Method, const magcal::MethodSettings&, bool);              \
   extern template magcal::Error check_not_planar_rows<S, T>(const RowsMap<T>&);           \
   extern template magcal::Result<magcal::Calibration2D<S>> fit_reduced_2d_rows<S, T>(      \
       const RowsMap<T>&, double);

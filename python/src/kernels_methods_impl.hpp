@@ -10,7 +10,7 @@ namespace magcal_py {
 
 template <class S, class T>
 magcal::Result<MethodFit<S>> fit_method_rows(const RowsMap<T>& X, magcal::Method method,
-                                             const magcal::MethodOptions& opt, bool diagnose) {
+                                             const magcal::MethodSettings& opt, bool diagnose) {
   MethodFit<S> out;
   if (method == magcal::Method::automatic) {
     const auto a = magcal::run_auto<S>(X, magcal::auto_settings(opt));
@@ -51,7 +51,7 @@ magcal::Result<magcal::Calibration2D<S>> fit_reduced_2d_rows(const RowsMap<T>& X
 
 #define MAGCAL_PY_INSTANTIATE_METHOD_KERNELS(S, T)                                          \
   template magcal::Result<MethodFit<S>> fit_method_rows<S, T>(                              \
-      const RowsMap<T>&, magcal::Method, const magcal::MethodOptions&, bool);              \
+      const RowsMap<T>&, magcal::Method, const magcal::MethodSettings&, bool);              \
   template magcal::Error check_not_planar_rows<S, T>(const RowsMap<T>&);                  \
   template magcal::Result<magcal::Calibration2D<S>> fit_reduced_2d_rows<S, T>(             \
       const RowsMap<T>&, double);

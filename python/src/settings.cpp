@@ -1,6 +1,6 @@
 // magcal Python bindings: magcal::GaSettings.
 #include "bindings.hpp"
-#include "magcal/ga.hpp"
+#include "magcal/paper/ga.hpp"
 
 namespace magcal_py {
 

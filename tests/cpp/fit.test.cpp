@@ -3,7 +3,7 @@
 #include "test_util.hpp"
 
 using magcal::ErrorCode;
-using magcal::FitOptions;
+using magcal::FitSettings;
 using magcal::GaSettings;
 using magcal::Plane;
 using magcal_test::rel;
@@ -22,7 +22,7 @@ magcal_test::Case tumble(double noise = 0.01, int n = 1000, std::uint64_t seed =
 
 /// Runs all four sample/scatter entry points and checks the error of each.
 template <class Check>
-void for_each_entry_point(const Eigen::MatrixXd& X, const FitOptions& opt, const GaSettings& set,
+void for_each_entry_point(const Eigen::MatrixXd& X, const FitSettings& opt, const GaSettings& set,
                           Check&& check) {
   check("fit_plane(X)", magcal::fit_plane<double>(X, Plane<double>(0.1, 0.2, 1.0), opt));
   check("fit_ga(X)", magcal::fit_ga<double>(X, set, opt));
@@ -39,7 +39,7 @@ TEST_CASE("fit entry points: too few samples", "[fit][errors]") {
   const auto c = tumble();
   const Eigen::MatrixXd X = c.X.topRows(5);
   int n = 0;
-  for_each_entry_point(X, FitOptions(), magcal_test::small_ga(), [&](const char* what, const auto& r) {
+  for_each_entry_point(X, FitSettings(), magcal_test::small_ga(), [&](const char* what, const auto& r) {
     INFO(what);
     ++n;
     REQUIRE_FALSE(r.ok());
@@ -55,7 +55,7 @@ TEST_CASE("fit entry points: non-finite samples", "[fit][errors]") {
   Eigen::MatrixXd X = c.X;
   X(3, 0) = std::numeric_limits<double>::quiet_NaN();
   X(9, 2) = std::numeric_limits<double>::infinity();
-  for_each_entry_point(X, FitOptions(), magcal_test::small_ga(), [&](const char* what, const auto& r) {
+  for_each_entry_point(X, FitSettings(), magcal_test::small_ga(), [&](const char* what, const auto& r) {
     INFO(what);
     REQUIRE_FALSE(r.ok());
     CHECK(r.code() == ErrorCode::non_finite);
@@ -79,7 +79,7 @@ TEST_CASE("fit entry points: degenerate (planar) data", "[fit][errors]") {
   s.noise = 0.0;  // exactly planar (see the report: a noisy turntable is not refused)
   const auto c = magcal_test::make_case(s);
   int n = 0;
-  for_each_entry_point(c.X, FitOptions(), magcal_test::small_ga(), [&](const char* what, const auto& r) {
+  for_each_entry_point(c.X, FitSettings(), magcal_test::small_ga(), [&](const char* what, const auto& r) {
     INFO(what);
     ++n;
     REQUIRE_FALSE(r.ok());
@@ -93,7 +93,7 @@ TEST_CASE("fit entry points: invalid field, plane and GA options", "[fit][errors
   const auto c = tumble();
   for (const double field : {0.0, -1.0, std::numeric_limits<double>::quiet_NaN(),
                              std::numeric_limits<double>::infinity()}) {
-    FitOptions opt;
+    FitSettings opt;
     opt.field = field;
     for_each_entry_point(c.X, opt, magcal_test::small_ga(), [&](const char* what, const auto& r) {
       INFO(what << " field " << field);
@@ -104,9 +104,9 @@ TEST_CASE("fit entry points: invalid field, plane and GA options", "[fit][errors
   }
   // An invalid plane normal.
   for (const Plane<double>& p : {Plane<double>(0, 0, 0), Plane<double>(std::numeric_limits<double>::quiet_NaN(), 0, 1)}) {
-    FitOptions ref;
+    FitSettings ref;
     ref.path = magcal::PlanePath::reference;
-    for (const FitOptions& o : {FitOptions(), ref}) {
+    for (const FitSettings& o : {FitSettings(), ref}) {
       const auto r = magcal::fit_plane<double>(c.X, p, o);
       REQUIRE_FALSE(r.ok());
       CHECK(r.code() == ErrorCode::invalid_argument);
@@ -132,7 +132,7 @@ TEST_CASE("fit entry points: invalid field, plane and GA options", "[fit][errors
   s.mutation = -0.5;
   bad.push_back({s, "mutation"});
   for (const Bad& b : bad) {
-    for_each_entry_point(c.X, FitOptions(), b.s, [&](const char* what, const auto& r) {
+    for_each_entry_point(c.X, FitSettings(), b.s, [&](const char* what, const auto& r) {
       if (std::string(what).find("fit_ga") == std::string::npos) return;  // fit_plane ignores GA options
       INFO(what << " " << b.word);
       REQUIRE_FALSE(r.ok());
@@ -149,7 +149,7 @@ TEST_CASE("a quadric that is no ellipsoid: not_ellipsoid, or a visibly bad fit",
   // itself: fit_plane must refuse it.
   const Eigen::MatrixXd X = magcal_test::hyperboloid_samples();
   for (const magcal::PlanePath path : {magcal::PlanePath::fast, magcal::PlanePath::reference}) {
-    FitOptions opt;
+    FitSettings opt;
     opt.path = path;
     const auto f = magcal::fit_plane<double>(X, Plane<double>(0, 0, 1), opt);
     REQUIRE_FALSE(f.ok());
@@ -169,7 +169,7 @@ TEST_CASE("a quadric that is no ellipsoid: not_ellipsoid, or a visibly bad fit",
 
 TEST_CASE("FitReport: field, k, lambda and norm statistics", "[fit]") {
   const auto c = tumble(0.01, 2000, 5);
-  FitOptions opt;
+  FitSettings opt;
   opt.field = 48.5;
   const auto f = magcal::fit_plane<double>(c.X, Plane<double>(0.3, 0.1, 1.0), opt);
   REQUIRE(f.ok());

@@ -2,9 +2,10 @@
 #include <cmath>
 #include <random>
 
-#include <magcal/als.hpp>
-#include <magcal/baselines.hpp>
-#include <magcal/li_griffiths.hpp>
+#include <magcal/methods/als.hpp>
+#include <magcal/methods/minmax.hpp>
+#include <magcal/methods/sphere.hpp>
+#include <magcal/methods/li_griffiths.hpp>
 
 #include "catch.hpp"
 #include "methods_instances.hpp"
@@ -46,7 +47,7 @@ TEST_CASE("minmax and sphere are exact on the shapes they model", "[methods]") {
   CHECK(mm->norm_exact);
 
   const Eigen::Matrix3d Ks = 1.3 * Eigen::Matrix3d::Identity();
-  const auto sp = fit_sphere<double>(with_extremes(Ks, b, 200), FitOptions{48.5});
+  const auto sp = fit_sphere<double>(with_extremes(Ks, b, 200), FitSettings{48.5});
   REQUIRE(sp.ok());
   CHECK((sp->calibration.b - b).norm() < 1e-10);
   CHECK((sp->calibration.G - 48.5 / 1.3 * Eigen::Matrix3d::Identity()).norm() < 1e-8);
@@ -210,5 +211,5 @@ TEST_CASE("algebraic methods report errors instead of failing", "[methods]") {
   CHECK(r.error().index == 7);
   CHECK(fit_minmax<double>(bad).code() == ErrorCode::non_finite);
   const auto c = make(Coverage::full, 100, 0.01);
-  CHECK(fit_li_griffiths<double>(c.X, FitOptions{-1.0}).code() == ErrorCode::invalid_argument);
+  CHECK(fit_li_griffiths<double>(c.X, FitSettings{-1.0}).code() == ErrorCode::invalid_argument);
 }

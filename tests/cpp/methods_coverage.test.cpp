@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include <magcal/methods.hpp>
+#include <magcal/methods/registry.hpp>
 
 #include "catch.hpp"
 #include "methods_instances.hpp"
@@ -81,7 +81,7 @@ TEST_CASE("single-plane data never yields a 3-D calibration", "[methods]") {
   const auto c = make(Coverage::plane, 1000, 0.01, 5);
   CHECK(fit_auto<double>(c.X).code() == ErrorCode::degenerate);
   for (const char* m : {"li-griffiths", "als", "sphere", "minmax", "ga-scale-free"}) {
-    MethodOptions opt;
+    MethodSettings opt;
     opt.ga = GaSettings::fast();
     const auto r = fit_method<double>(c.X, m, opt);
     INFO(m);
@@ -277,7 +277,7 @@ TEST_CASE("fit_method: names, options, auto", "[methods]") {
   Method m = Method::minmax;
   CHECK_FALSE(parse_method("lsq", m));
   const auto c = make(Coverage::full, 600, 0.01, 3);
-  MethodOptions opt;
+  MethodSettings opt;
   opt.ga = GaSettings::fast();
   opt.ga.threads = 1;
   opt.fit.field = 48.5;
@@ -348,7 +348,7 @@ TEST_CASE("auto fits a level turntable as one ellipse and keeps the refinement o
   level.tilt_steps = 1;
   AutoSettings as;
   as.refuse_planar = false;
-  MethodOptions mo;
+  MethodSettings mo;
   mo.refuse_planar = false;
   for (const double noise : {0.005, 0.01, 0.02}) {
     for (std::uint64_t seed = 1; seed <= 2; ++seed) {
@@ -396,7 +396,7 @@ TEST_CASE("auto fits a level turntable as one ellipse and keeps the refinement o
 TEST_CASE("fit_method gives each method's own entry point bit for bit", "[methods]") {
   // fit_method conditions once and reuses the planarity check's ALS solve.
   const auto c = make(Coverage::cap, 800, 0.01, 4, 70);
-  MethodOptions opt;
+  MethodSettings opt;
   opt.fit.field = 48.5;
   opt.ga = GaSettings::fast();
   opt.ga.threads = 1;

@@ -6,19 +6,19 @@
 
 #include <Eigen/Core>
 
-#include <magcal/methods.hpp>
+#include <magcal/methods/registry.hpp>
 
 #define MAGCAL_TEST_INSTANCES_METHODS(EXT, S)                                                   \
   EXT template Result<FitReport<S>> fit_minmax<S, Eigen::MatrixXd>(                            \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitOptions&);                           \
+      const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitSettings&);                           \
   EXT template Result<FitReport<S>> fit_sphere<S, Eigen::MatrixXd>(                            \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitOptions&);                           \
+      const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitSettings&);                           \
   EXT template Result<FitReport<S>> fit_li_griffiths<S, Eigen::MatrixXd>(                      \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitOptions&);                           \
+      const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitSettings&);                           \
   EXT template Result<FitReport<S>> fit_als<S, Eigen::MatrixXd>(                               \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitOptions&, const AlsSettings&);       \
+      const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitSettings&, const AlsSettings&);       \
   EXT template Result<FitReport<S>> fit_ga_scale_free<S, Eigen::MatrixXd>(                     \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&, const GaSettings&, const FitOptions&,         \
+      const Eigen::MatrixBase<Eigen::MatrixXd>&, const GaSettings&, const FitSettings&,         \
       PlaneQuality, bool);                                                                     \
   EXT template Result<RefineResult<S>> refine<S, Eigen::MatrixXd>(                             \
       const Eigen::MatrixBase<Eigen::MatrixXd>&, const Calibration<S>&, const RefineSettings&); \
@@ -29,13 +29,13 @@
   EXT template Result<AutoFit<S>> run_auto<S, Eigen::MatrixXd>(                                \
       const Eigen::MatrixBase<Eigen::MatrixXd>&, const AutoSettings&);                         \
   EXT template Result<FitReport<S>> fit_auto<S, Eigen::MatrixXd>(                              \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitOptions&);                           \
+      const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitSettings&);                           \
   EXT template Diagnostics<S> diagnose<S, Eigen::MatrixXd>(                                    \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitOptions&, const DiagnosticsSettings&); \
+      const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitSettings&, const DiagnosticsSettings&); \
   EXT template Result<FitReport<S>> fit_method<S, Eigen::MatrixXd>(                            \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&, Method, const MethodOptions&);                \
+      const Eigen::MatrixBase<Eigen::MatrixXd>&, Method, const MethodSettings&);                \
   EXT template Result<FitReport<S>> fit_method<S, Eigen::MatrixXd>(                            \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&, const char*, const MethodOptions&);
+      const Eigen::MatrixBase<Eigen::MatrixXd>&, const char*, const MethodSettings&);
 
 namespace magcal {
 MAGCAL_TEST_INSTANCES_METHODS(extern, double)

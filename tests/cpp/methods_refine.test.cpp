@@ -5,11 +5,11 @@
 #include <random>
 #include <string>
 
-#include <magcal/als.hpp>
-#include <magcal/auto_fit.hpp>
-#include <magcal/li_griffiths.hpp>
-#include <magcal/refine.hpp>
-#include <magcal/uncertainty.hpp>
+#include <magcal/methods/als.hpp>
+#include <magcal/methods/auto.hpp>
+#include <magcal/methods/li_griffiths.hpp>
+#include <magcal/methods/refine.hpp>
+#include <magcal/quality/uncertainty.hpp>
 
 #include "catch.hpp"
 #include "methods_instances.hpp"

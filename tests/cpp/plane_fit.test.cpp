@@ -4,7 +4,7 @@
 #include "test_util.hpp"
 
 using magcal::ConditionedScatter;
-using magcal::FitOptions;
+using magcal::FitSettings;
 using magcal::Plane;
 using magcal::PlanePath;
 using magcal::PlaneSolver;
@@ -141,7 +141,7 @@ TEST_CASE("lambda_batch: a plane's result does not depend on its neighbours", "[
 
 TEST_CASE("fit_plane: reference and fast path give the same calibration", "[plane_fit]") {
   const auto c = make(Coverage::full, 0.01, 2000, 5);
-  FitOptions ref;
+  FitSettings ref;
   ref.path = PlanePath::reference;
   for (const Plane<double>& p : {Plane<double>(0, 0, 1), Plane<double>(1, 0.2, 0.3),
                                  Plane<double>(-0.2, 0.9, 0.4)}) {
@@ -295,15 +295,15 @@ TEST_CASE("exact recovery of b and H = G^T G on noise-free data", "[plane_fit]")
   for (const Coverage cov : {Coverage::full, Coverage::cap}) {
     for (const double field : {1.0, 48.5}) {
       const auto c = make(cov, 0.0, 500, 13, field);
-      FitOptions opt;
+      FitSettings opt;
       opt.field = field;
-      FitOptions ref = opt;
+      FitSettings ref = opt;
       ref.path = PlanePath::reference;
       std::vector<Plane<double>> planes = {Plane<double>(0, 0, 1), Plane<double>(1, 0.2, -0.3),
                                            Plane<double>(0.1, -1, 0.5), Plane<double>(1, 1, 1)};
       for (int t = 0; t < 6; ++t) planes.emplace_back(magcal_test::normal_on_branch(rng, t % 3));
       for (const Plane<double>& p : planes) {
-        for (const FitOptions& o : {opt, ref}) {
+        for (const FitSettings& o : {opt, ref}) {
           const auto f = magcal::fit_plane<double>(c.X, p, o);
           INFO(name(cov) << " field " << field << " path " << static_cast<int>(o.path)
                          << " normal " << p.normal.transpose());

@@ -26,15 +26,15 @@
   EXT template Result<ConditionedScatter<S>> condition_samples<S, Eigen::MatrixXd>(            \
       const Eigen::MatrixBase<Eigen::MatrixXd>&);                                              \
   EXT template Result<FitReport<S>> fit_plane<S, Eigen::MatrixXd>(                             \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&, const Plane<S>&, const FitOptions&);          \
+      const Eigen::MatrixBase<Eigen::MatrixXd>&, const Plane<S>&, const FitSettings&);          \
   EXT template Result<FitReport<S>> fit_ga<S, Eigen::MatrixXd>(                                \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&, const GaSettings&, const FitOptions&);
+      const Eigen::MatrixBase<Eigen::MatrixXd>&, const GaSettings&, const FitSettings&);
 // Double only, called directly by the tests (instances_double):
 #define MAGCAL_TEST_INSTANCES_DOUBLE(EXT)                                                       \
   EXT template Result<FitReport<double>> fit_plane<double>(                                    \
-      const ConditionedScatter<double>&, const Plane<double>&, const FitOptions&);             \
+      const ConditionedScatter<double>&, const Plane<double>&, const FitSettings&);             \
   EXT template Result<FitReport<double>> fit_ga<double>(                                       \
-      const ConditionedScatter<double>&, const GaSettings&, const FitOptions&);                \
+      const ConditionedScatter<double>&, const GaSettings&, const FitSettings&);                \
   EXT template Result<PlaneSolution<double>> solve_plane_reference<double>(                    \
       const ConditionedScatter<double>&, const Plane<double>&);                                \
   EXT template Result<Calibration<double>> ellipsoid_to_calibration<double>(                   \

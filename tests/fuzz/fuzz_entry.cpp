@@ -166,7 +166,7 @@ void check(const magcal::Result<magcal::FitReport<Scalar>>& r, const char* where
 }
 
 struct Options {
-  magcal::MethodOptions method;
+  magcal::MethodSettings method;
   magcal::Plane<double> plane;
   int entry = 0;
   int mode = 0;
