@@ -27,6 +27,7 @@ python_add_library(_core MODULE WITH_SOABI
   src/module.cpp
   src/common.cpp
   src/settings.cpp
+  src/results.cpp
   src/fit.cpp
   src/plane.cpp
   src/calibration.cpp

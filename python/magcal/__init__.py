@@ -27,7 +27,7 @@ _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 from ._errors import CalibrationError, CalibrationWarning  # noqa: E402
 from ._core import GaSettings, __version__  # noqa: E402
 from ._calibration import Calibration  # noqa: E402
-from ._fit import fit, methods  # noqa: E402
+from ._fit import fit, fit_options, methods  # noqa: E402
 from ._plane import plane_lambda  # noqa: E402
 from ._heading import heading  # noqa: E402
 from ._reduced import Calibration2D, fit_reduced_2d  # noqa: E402
@@ -40,6 +40,7 @@ __all__ = [
     "GaSettings",
     "__version__",
     "fit",
+    "fit_options",
     "fit_reduced_2d",
     "heading",
     "methods",

@@ -11,6 +11,7 @@ import numpy as np
 
 from . import _core
 from ._arrays import rows_or_vector
+from ._diagnostics import ResultView, as_dict
 
 #: Marks a dict made by Calibration.to_dict().
 FORMAT = "magcal.calibration"
@@ -71,6 +72,7 @@ class Calibration:
         The method that produced it (``"ga"``, ``"plane"``, ...).
     diagnostics : mapping, optional
         What the fit learned (see magcal.fit); numbers, strings and lists.
+        magcal.fit gives a read-only view of its C++ result (``result``).
 
     Raises
     ------
@@ -78,7 +80,7 @@ class Calibration:
         For a wrong shape, a non-finite value or a non-positive field.
     """
 
-    __slots__ = ("_G", "_b", "_field", "_method", "_diagnostics")
+    __slots__ = ("_G", "_b", "_field", "_method", "_diagnostics", "_result")
 
     def __init__(
         self,
@@ -103,7 +105,20 @@ class Calibration:
             diagnostics = {}
         if not isinstance(diagnostics, Mapping):
             raise ValueError(f"calibration field 'diagnostics' must be a mapping, got {type(diagnostics).__name__}")
-        self._diagnostics: Dict[str, Any] = {str(k): _plain(v, repr(str(k))) for k, v in diagnostics.items()}
+        self._result: Any = None
+        self._diagnostics: Mapping[str, Any]
+        if isinstance(diagnostics, ResultView):
+            self._diagnostics = diagnostics
+        else:
+            self._diagnostics = {str(k): _plain(v, repr(str(k))) for k, v in diagnostics.items()}
+
+    @classmethod
+    def _from_result(cls, result: Any, settings: Any) -> "Calibration":
+        """The Calibration of a bound C++ MethodFit (what magcal.fit returns)."""
+        c = result.calibration
+        cal = cls(c.G, c.b, float(c.field), str(result.method), ResultView(result, settings))
+        cal._result = result
+        return cal
 
     # ------------------------------------------------------------ values
 
@@ -131,13 +146,25 @@ class Calibration:
     def diagnostics(self) -> Mapping[str, Any]:
         """Read-only mapping: n_samples, norm_mean, norm_std, norm_spread, ...
 
-        ``norm_spread`` is std / mean of the calibrated norm over the fitted
-        samples (0 for a perfect fit). Plane methods add ``plane_normal`` and
-        ``lambda`` (Eq. 21, in input units); the GA adds ``fitness_history``
-        (best fitness after each generation), ``ga_evaluations``,
-        ``ga_best_fitness`` and ``ga_settings``.
+        For a result of magcal.fit, a view of the bound C++ result
+        (``result``; magcal/_diagnostics.py): ``norm_spread`` is std / mean
+        of the calibrated norm over the fitted samples (0 for a perfect
+        fit); plane methods add ``plane_normal`` and ``lambda`` (Eq. 21, in
+        input units); the GA adds ``fitness_history`` (best fitness after
+        each generation), ``ga_evaluations``, ``ga_best_fitness`` and
+        ``ga_settings``; the C++ Diagnostics of this calibration add
+        ``verdict``, ``reason``, ``warns`` and their measurements; auto adds
+        ``model``, ``noise_frame``, ... (AutoFit).
         """
+        if isinstance(self._diagnostics, ResultView):
+            return self._diagnostics
         return MappingProxyType(self._diagnostics)
+
+    @property
+    def result(self) -> Any:
+        """The bound C++ result (``magcal._core.MethodFit`` or ``MethodFit32``)
+        of magcal.fit; None for a calibration built or loaded otherwise."""
+        return self._result
 
     @property
     def H(self) -> np.ndarray:
@@ -173,7 +200,7 @@ class Calibration:
             "field": self._field,
             "G": self._G.tolist(),
             "b": self._b.tolist(),
-            "diagnostics": copy.deepcopy(self._diagnostics),
+            "diagnostics": copy.deepcopy(as_dict(self._diagnostics)),
         }
 
     @classmethod
@@ -210,7 +237,7 @@ class Calibration:
             and np.array_equal(self._b, other._b)
             and self._field == other._field
             and self._method == other._method
-            and self._diagnostics == other._diagnostics
+            and as_dict(self._diagnostics) == as_dict(other._diagnostics)
         )
 
     __hash__ = None  # type: ignore[assignment]
@@ -228,4 +255,4 @@ class Calibration:
         return f"{head},\n    b={b},\n    G={G})"
 
     def __reduce__(self):
-        return (type(self), (self._G, self._b, self._field, self._method, self._diagnostics))
+        return (type(self), (self._G, self._b, self._field, self._method, as_dict(self._diagnostics)))

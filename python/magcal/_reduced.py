@@ -9,7 +9,7 @@ import numpy as np
 
 from . import _core
 from ._arrays import rows_or_vector
-from ._fit import _field, dtype_name
+from ._fit import dtype_name
 from ._heading import heading as _heading
 
 
@@ -107,7 +107,7 @@ def fit_reduced_2d(samples: Any, *, field: Optional[float] = None, dtype: Any = 
         Too few samples, NaN or infinity, samples on a line or one point, no
         ellipse in the plane.
     """
-    d = _core.fit_reduced_2d(samples, field=_field(field), dtype=dtype_name(dtype))
+    d = _core.fit_reduced_2d(samples, field=1.0 if field is None else field, dtype=dtype_name(dtype))
     return Calibration2D(
         origin=np.asarray(d["origin"], dtype=np.float64),
         basis=np.asarray(d["basis"], dtype=np.float64),

@@ -23,7 +23,8 @@ import numpy as np
 from . import __version__
 from ._calibration import Calibration
 from ._errors import CalibrationError, CalibrationWarning
-from ._fit import GA_PRESETS, PATHS, fit, methods
+from . import _core
+from ._fit import fit, methods
 from ._io import InputError, Samples, parse_columns, read_samples
 
 DEMO_FILE = "wagonwheel.csv"
@@ -62,7 +63,11 @@ def _vec(v: Sequence[float], width: int = 13) -> str:
     return "[" + "".join(f"{x:>{width}.6g}" for x in v) + " ]"
 
 
-def format_report(cal: Calibration, samples: Samples) -> str:
+#: --preset: the GaSettings constructors the CLI offers (ga=GaSettings.<name>()).
+GA_PRESETS = ("paper", "fast")
+
+
+def format_report(cal: Calibration, samples: Samples, preset: Optional[str] = None) -> str:
     """The calibration and its quality as text (what ``magcal fit`` prints)."""
     d = cal.diagnostics
     name = os.path.basename(samples.path)
@@ -75,7 +80,7 @@ def format_report(cal: Calibration, samples: Samples) -> str:
     if "ga_settings" in d:
         s = d["ga_settings"]
         lines.append(
-            f"          preset {d.get('preset')!r}: {s['generations']} generations x {s['population']}, "
+            f"          preset {preset or 'paper'!r}: {s['generations']} generations x {s['population']}, "
             f"seed {s['seed']}"
         )
     lines.append(f"model     calibrated = G (raw - b), |calibrated| = field = {cal.field:g}")
@@ -119,7 +124,7 @@ def _fit_options(args: argparse.Namespace) -> dict:
         raise _UsageError("--plane applies to --method plane only")
     if ga:
         if args.preset is not None:
-            opts["preset"] = args.preset
+            opts["ga"] = getattr(_core.GaSettings, args.preset)()
         if args.threads is not None:
             opts["threads"] = args.threads
     if args.method == "plane" and args.plane is not None:
@@ -148,14 +153,10 @@ def _plot_available() -> bool:
 def _run(args: argparse.Namespace, samples: Samples, plot: Optional[str], plot_required: bool) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", CalibrationWarning)
-        cal = fit(
-            samples.data,
-            args.method,
-            field=args.field,
-            seed=args.seed,
-            dtype=args.dtype,
-            **_fit_options(args),
-        )
+        opts = _fit_options(args)
+        if args.field is not None:
+            opts["field"] = args.field
+        cal = fit(samples.data, args.method, dtype=args.dtype, seed=args.seed, **opts)
     for w in caught:
         if issubclass(w.category, CalibrationWarning):
             print(f"magcal: warning: {w.message}", file=sys.stderr)
@@ -165,7 +166,7 @@ def _run(args: argparse.Namespace, samples: Samples, plot: Optional[str], plot_r
     if args.json:
         out.write(_dumps(cal.to_dict()) + "\n")
     else:
-        out.write(format_report(cal, samples) + "\n")
+        out.write(format_report(cal, samples, args.preset) + "\n")
     if plot is not None:
         if not _plot_available():
             from .plot import PLOT_HINT
@@ -233,7 +234,7 @@ def _add_fit_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--seed", type=int, default=0, help="GA seed (default 0)")
     g.add_argument("--threads", type=int, default=None, help="GA threads: 0 = all cores (default), 1 = serial")
     g.add_argument("--plane", metavar="A,B,G", help="plane for --method plane (default 0,0,1)")
-    g.add_argument("--path", choices=list(PATHS), help="solver of Eq. 21: fast (default) or reference")
+    g.add_argument("--path", choices=_core.PlanePath.names(), help="solver of Eq. 21: fast (default) or reference")
     g.add_argument("--dtype", choices=["float64", "float32"], default="float64", help="C++ floating-point type")
     o = p.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print the calibration as JSON (Calibration.to_dict())")

@@ -15,18 +15,6 @@ template <class T>
 using RowsMap = Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, 3, Eigen::RowMajor>,
                            Eigen::Unaligned, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>>;
 
-/// magcal::fit_plane on samples, computed in S, samples read as T.
-template <class S, class T>
-magcal::Result<magcal::FitReport<S>> fit_plane_rows(const RowsMap<T>& X,
-                                                    const magcal::Plane<S>& plane,
-                                                    const magcal::FitSettings& opt);
-
-/// magcal::fit_ga on samples, computed in S, samples read as T.
-template <class S, class T>
-magcal::Result<magcal::FitReport<S>> fit_ga_rows(const RowsMap<T>& X,
-                                                 const magcal::GaSettings& set,
-                                                 const magcal::FitSettings& opt);
-
 /// lambda of Eq. 21 in input units for each row of `normals` into out[i]
 /// (NaN for a plane without a solution); an error when the samples cannot
 /// be conditioned. `reference` selects the 10x10 solve over PlaneSolver.
@@ -44,10 +32,6 @@ magcal::Error bench_lambda_batch_rows(const RowsMap<double>& X, const RowsMap<do
                                       int repeats, double* seconds);
 
 #define MAGCAL_PY_DECLARE_KERNELS(S, T)                                                    \
-  extern template magcal::Result<magcal::FitReport<S>> fit_plane_rows<S, T>(               \
-      const RowsMap<T>&, const magcal::Plane<S>&, const magcal::FitSettings&);              \
-  extern template magcal::Result<magcal::FitReport<S>> fit_ga_rows<S, T>(                  \
-      const RowsMap<T>&, const magcal::GaSettings&, const magcal::FitSettings&);            \
   extern template magcal::Error plane_lambda_rows<S, T>(const RowsMap<T>&,                 \
                                                         const RowsMap<double>&, bool, double*);
 

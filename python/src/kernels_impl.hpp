@@ -14,20 +14,6 @@
 namespace magcal_py {
 
 template <class S, class T>
-magcal::Result<magcal::FitReport<S>> fit_plane_rows(const RowsMap<T>& X,
-                                                    const magcal::Plane<S>& plane,
-                                                    const magcal::FitSettings& opt) {
-  return magcal::fit_plane(X, plane, opt);
-}
-
-template <class S, class T>
-magcal::Result<magcal::FitReport<S>> fit_ga_rows(const RowsMap<T>& X,
-                                                 const magcal::GaSettings& set,
-                                                 const magcal::FitSettings& opt) {
-  return magcal::fit_ga<S>(X, set, opt);
-}
-
-template <class S, class T>
 magcal::Error plane_lambda_rows(const RowsMap<T>& X, const RowsMap<double>& normals,
                                 bool reference, double* out) {
   const auto cs = magcal::condition_samples<S>(X);
@@ -88,10 +74,6 @@ magcal::Error bench_lambda_batch_rows(const RowsMap<double>& X, const RowsMap<do
 }
 
 #define MAGCAL_PY_INSTANTIATE_KERNELS(S, T)                                                \
-  template magcal::Result<magcal::FitReport<S>> fit_plane_rows<S, T>(                      \
-      const RowsMap<T>&, const magcal::Plane<S>&, const magcal::FitSettings&);              \
-  template magcal::Result<magcal::FitReport<S>> fit_ga_rows<S, T>(                         \
-      const RowsMap<T>&, const magcal::GaSettings&, const magcal::FitSettings&);            \
   template magcal::Error plane_lambda_rows<S, T>(const RowsMap<T>&, const RowsMap<double>&, \
                                                  bool, double*);
 

@@ -22,6 +22,7 @@ and raises magcal.CalibrationError with magcal::format_error's sentence.
 #endif
   magcal_py::define_common(m);
   magcal_py::define_settings(m);
+  magcal_py::define_results(m);
   magcal_py::define_fit(m);
   magcal_py::define_plane(m);
   magcal_py::define_calibration(m);

@@ -50,7 +50,7 @@ def test_auto_is_the_default(noisy):
 
 def test_plane_and_ga_flag_single_plane_samples():
     X, _, _ = _turntable()
-    for method, opts in (("plane", {}), ("ga", {"preset": "fast"})):
+    for method, opts in (("plane", {}), ("ga", {"ga": magcal.GaSettings.fast()})):
         with pytest.warns(magcal.CalibrationWarning, match="span only a plane"):
             cal = magcal.fit(X, method, **opts)
         assert cal.diagnostics["verdict"] == "degenerate"
@@ -61,8 +61,9 @@ def test_plane_and_ga_say_nothing_on_good_samples(noisy):
     X, _ = noisy
     with warnings.catch_warnings():
         warnings.simplefilter("error", magcal.CalibrationWarning)
-        for method, opts in (("plane", {}), ("ga", {"preset": "fast"})):
-            assert "verdict" not in magcal.fit(X, method, **opts).diagnostics
+        for method, opts in (("plane", {}), ("ga", {"ga": magcal.GaSettings.fast()})):
+            # diagnose is on for every method (MethodSettings.diagnose): a verdict, no warning.
+            assert magcal.fit(X, method, **opts).diagnostics["verdict"] == "good"
 
 
 def test_auto_on_a_turntable_warns_and_holds_at_level():
@@ -71,8 +72,8 @@ def test_auto_on_a_turntable_warns_and_holds_at_level():
         cal = magcal.fit(X)
     d = cal.diagnostics
     assert d["verdict"] == "degenerate"
-    assert "span only a plane" in d["reason"] and "recorded attitudes" in d["reason"]
-    assert d["model"] == "li-griffiths (single ellipse)"
+    assert "span only a plane" in d["reason"]  # the C++ Diagnostics reason, as it is
+    assert d["model"] == "single_ellipse"
     # Level heading (the attitudes the turntable covers) is determined:
     # measured 0.03-0.2 deg over 15 turntables (0.5-2 % noise), against
     # 5-100 deg for the geometric refinement, which wanders along the four
@@ -86,14 +87,21 @@ def test_auto_on_a_turntable_warns_and_holds_at_level():
 
 def test_auto_single_ellipse_is_decided_in_the_core():
     # The C++ run_auto picks Li-Griffiths (AutoFit::model) with or without
-    # diagnose; the Python layer only reports it, and warns.
+    # diagnose; the Python layer only reports it. The warning is the C++
+    # Diagnostics::warns(): with diagnose, warned; without, no verdict and
+    # no warning (one policy, decided in C++).
     X, K, b = _turntable(seed=6)
-    assert _core.fit_method(X, "auto", refuse_planar=False).model == "li-griffiths (single ellipse)"
-    lg = _core.fit_method(X, "li-griffiths", refuse_planar=False)
+    assert _core.fit_method(X, "auto").automatic.model == _core.AutoModel.single_ellipse
+    lg = _core.fit_method(X, "li-griffiths").calibration
     with pytest.warns(magcal.CalibrationWarning, match="span only a plane"):
+        judged = magcal.fit(X)
+    assert judged.diagnostics["verdict"] == "degenerate" and judged.result.diagnostics.warns
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", magcal.CalibrationWarning)
         cal = magcal.fit(X, diagnose=False)
-    assert cal.diagnostics["model"] == "li-griffiths (single ellipse)"
-    assert cal.diagnostics["verdict"] == "degenerate"
+    assert cal.diagnostics["model"] == "single_ellipse"
+    assert "verdict" not in cal.diagnostics and cal.result.diagnostics is None
+    assert np.array_equal(cal.G, judged.G) and np.array_equal(cal.b, judged.b)
     assert np.array_equal(np.asarray(cal.G), np.asarray(lg.G)) and np.array_equal(np.asarray(cal.b), np.asarray(lg.b))
     # Tilting +-20 deg: the refinement, no warning.
     Xv, _, _ = A.make_samples(CASE["tilt20"], 1000, 0.01, 1)
@@ -110,8 +118,10 @@ def test_check_not_planar_binding():
     assert _core.check_not_planar(Xv) is None
     assert _core.check_not_planar(Xv, dtype="float32") is None
     # The same sentence as fit_method's refusal.
+    refuse = _core.MethodSettings()
+    refuse.refuse_planar = True
     with pytest.raises(magcal.CalibrationError) as info:
-        _core.fit_method(X, "sphere")
+        _core.fit_method(X, "sphere", refuse)
     assert str(info.value) == reason
     with pytest.raises(magcal.CalibrationError):
         _core.check_not_planar(X[:5])
@@ -159,7 +169,7 @@ def test_auto_beats_the_paper_at_small_tilt_in_the_covered_range():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", magcal.CalibrationWarning)
             for m in err:
-                opts = {"ga": {"preset": "fast"}, "li-griffiths": {"refuse_planar": False}}.get(m, {})
+                opts = {"ga": {"ga": magcal.GaSettings.fast()}, "li-griffiths": {"refuse_planar": False}}.get(m, {})
                 cal = magcal.fit(X, m, **opts)
                 e = A.heading_errors(np.asarray(cal.G), np.asarray(cal.b), K, b, R)
                 err[m].append(np.sqrt(np.mean(e**2)))

@@ -16,7 +16,7 @@ from magcal import Calibration
 
 @pytest.fixture(scope="module")
 def cal(noisy):
-    return magcal.fit(noisy[0], "ga", preset="fast", field=48.5)
+    return magcal.fit(noisy[0], "ga", ga=magcal.GaSettings.fast(), field=48.5)
 
 
 def test_json_round_trip_is_exact(cal):

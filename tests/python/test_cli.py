@@ -96,7 +96,7 @@ def test_fit_json_matches_the_python_api(tmp_path, samples):
     assert d["method"] == "ga" and d["field"] == 48.5
     cal = magcal.Calibration.from_dict(d)
     # The CSV holds repr-exact values, so the CLI's fit is bit-for-bit the API's.
-    assert cal == magcal.fit(samples, "ga", preset="fast", seed=3, field=48.5)
+    assert cal == magcal.fit(samples, "ga", ga=magcal.GaSettings.fast(), seed=3, field=48.5)
 
 
 def test_fit_plane_method(tmp_path, samples):
@@ -165,7 +165,7 @@ def test_npy_files(tmp_path, samples):
     np.testing.assert_allclose(s.data, samples, rtol=1e-6)
     code, out, err = run("fit", str(tmp_path / "mag.npy"), "--json", "--method", "ga", "--preset", "fast")
     assert code == 0, err
-    assert magcal.Calibration.from_dict(json.loads(out)) == magcal.fit(samples, "ga", preset="fast")
+    assert magcal.Calibration.from_dict(json.loads(out)) == magcal.fit(samples, "ga", ga=magcal.GaSettings.fast())
 
 
 def test_plot(tmp_path, samples):
@@ -185,7 +185,7 @@ def test_plot(tmp_path, samples):
 def test_plot_function_returns_a_figure(samples, tmp_path):
     from magcal.plot import plot_calibration
 
-    cal = magcal.fit(samples, "ga", preset="fast")
+    cal = magcal.fit(samples, "ga", ga=magcal.GaSettings.fast())
     fig = plot_calibration(samples, cal, path=str(tmp_path / "x.svg"), title="t")
     assert len(fig.axes) == 8
     assert (tmp_path / "x.svg").read_text().lstrip().startswith("<?xml")

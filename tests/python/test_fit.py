@@ -20,7 +20,7 @@ def assert_recovers(cal, truth, b_tol, h_tol, field=1.0):
 
 @pytest.mark.parametrize(
     "method, options",
-    [("ga", {"preset": "fast"}), ("ga", {}), ("plane", {}), ("plane", {"plane": (1, -0.3, 0.2)})],
+    [("ga", {"ga": magcal.GaSettings.fast()}), ("ga", {}), ("plane", {}), ("plane", {"plane": (1, -0.3, 0.2)})],
 )
 def test_noise_free_truth_is_recovered(clean, method, options):
     X, truth = clean
@@ -33,7 +33,7 @@ def test_noise_free_truth_is_recovered(clean, method, options):
 @pytest.mark.parametrize("path", ["fast", "reference"])
 def test_noisy_truth_is_recovered(noisy, method, path):
     X, truth = noisy
-    cal = magcal.fit(X, method, path=path, **({"preset": "fast"} if method == "ga" else {}))
+    cal = magcal.fit(X, method, path=path, **({"ga": magcal.GaSettings.fast()} if method == "ga" else {}))
     # 1 % noise, 2000 samples: the offset to ~0.2 % of the radius, H to ~1 %.
     assert_recovers(cal, truth, b_tol=5e-3, h_tol=2e-2)
     assert 0.5 * truth.noise < cal.diagnostics["norm_spread"] < 2.0 * truth.noise
@@ -41,8 +41,8 @@ def test_noisy_truth_is_recovered(noisy, method, path):
 
 def test_field_scales_the_calibration(noisy):
     X, truth = noisy
-    one = magcal.fit(X, "ga", preset="fast")
-    ut = magcal.fit(X, "ga", preset="fast", field=48.5)
+    one = magcal.fit(X, "ga", ga=magcal.GaSettings.fast())
+    ut = magcal.fit(X, "ga", ga=magcal.GaSettings.fast(), field=48.5)
     assert ut.field == 48.5
     np.testing.assert_allclose(ut.G, 48.5 * one.G, rtol=1e-12)
     np.testing.assert_allclose(ut.b, one.b, rtol=1e-12)
@@ -54,7 +54,7 @@ def test_field_scales_the_calibration(noisy):
 
 def test_result_shape_and_diagnostics(noisy):
     X, _ = noisy
-    cal = magcal.fit(X, "ga", preset="fast")
+    cal = magcal.fit(X, "ga", ga=magcal.GaSettings.fast())
     assert cal.method == "ga"
     assert cal.G.shape == (3, 3) and cal.b.shape == (3,) and cal.G.dtype == np.float64
     assert np.all(np.tril(cal.G, -1) == 0), "G is upper triangular"
@@ -68,7 +68,7 @@ def test_result_shape_and_diagnostics(noisy):
     assert d["ga_evaluations"] == s.population * (s.generations + 1)
     assert d["ga_best_fitness"] == d["fitness_history"][-1]
     assert len(d["plane_normal"]) == 3 and d["lambda"] > 0
-    assert d["ga_settings"]["population"] == s.population and d["preset"] == "fast"
+    assert d["ga_settings"] == {n: getattr(s, n) for n in d["ga_settings"]}  # GaSettings.fast()
     norms = np.linalg.norm(cal.apply(X), axis=1)
     assert d["norm_spread"] == pytest.approx(norms.std() / norms.mean(), rel=1e-9)
 
@@ -85,7 +85,7 @@ def test_plane_method_diagnostics(noisy):
 
 
 def test_paper_preset_is_table_1(wagonwheel):
-    cal = magcal.fit(wagonwheel, "ga")  # preset="paper" by default
+    cal = magcal.fit(wagonwheel, "ga")  # MethodSettings().ga is GaSettings.paper()
     s = cal.diagnostics["ga_settings"]
     assert (s["generations"], s["population"], s["crossover"], s["mutation"], s["temperature"]) == (
         400,
@@ -116,11 +116,11 @@ def test_ga_options_override_the_preset(noisy):
 
 def test_seed_determines_the_result(noisy):
     X, _ = noisy
-    a = magcal.fit(X, "ga", preset="fast", seed=5)
-    b = magcal.fit(X, "ga", preset="fast", seed=5)
+    a = magcal.fit(X, "ga", ga=magcal.GaSettings.fast(), seed=5)
+    b = magcal.fit(X, "ga", ga=magcal.GaSettings.fast(), seed=5)
     assert a == b
     assert a.diagnostics["seed"] == 5 and a.diagnostics["ga_settings"]["seed"] == 5
-    big = magcal.fit(X, "ga", preset="fast", seed=2**64 - 1)
+    big = magcal.fit(X, "ga", ga=magcal.GaSettings.fast(), seed=2**64 - 1)
     assert big.diagnostics["seed"] == 2**64 - 1
 
 
@@ -134,35 +134,38 @@ def test_docstring_states_the_cpp_defaults():
     doc = magcal.fit.__doc__
     p = magcal.GaSettings.paper()
     for name in ("population", "generations", "tournament", "threads"):
-        assert f"{name} : int, default {getattr(p, name)}" in doc
+        assert f"{name} / ga_{name} = {getattr(p, name)}" in doc
     for name in ("crossover", "mutation", "temperature", "mutation_sigma", "final_temperature_ratio"):
-        assert f"{name} : float, default {getattr(p, name)!r}" in doc
+        assert f"{name} / ga_{name} = {getattr(p, name)!r}" in doc
+    assert "distance / refinement_distance = 'sampson'" in doc
+    assert "refuse_planar = False" in doc and "diagnose = True" in doc
     for name in magcal.methods():
         assert f"``{name!r}``" in doc
 
 
+# The checks are pybind11's setters (type) and the C++ parsers (enum names);
+# fit() keeps none of its own (issue 14). Every option applies to every
+# method (one MethodSettings); a method ignores what it does not use.
 @pytest.mark.parametrize(
     "kwargs, exc, words",
     [
         ({"method": "nope"}, ValueError, "unknown method 'nope'"),
         ({"method": None}, ValueError, "unknown method"),
         ({"foo": 1}, TypeError, "unknown option(s) 'foo'"),
-        ({"method": "plane", "preset": "fast"}, TypeError, "'preset'"),
-        ({"method": "plane", "population": 10}, TypeError, "'population'"),
-        ({"preset": "slow"}, ValueError, "option 'preset'"),
-        ({"population": 2.5}, TypeError, "option 'population' must be an integer"),
-        ({"population": True}, TypeError, "option 'population' must be an integer"),
-        ({"population": 2**40}, ValueError, "out of range"),
-        ({"crossover": "high"}, TypeError, "option 'crossover' must be a real number"),
-        ({"path": "slow"}, ValueError, "option 'path'"),
-        ({"method": "plane", "plane": (1, 2)}, ValueError, "option 'plane' must be three numbers"),
-        ({"method": "plane", "plane": "xyz"}, ValueError, "option 'plane'"),
-        ({"seed": -1}, ValueError, "seed must be in [0, 2**64)"),
-        ({"seed": 2**64}, ValueError, "seed"),
-        ({"seed": 1.5}, TypeError, "seed must be a non-negative integer"),
+        ({"method": "plane", "preset": "fast"}, TypeError, "unknown option(s) 'preset'"),
+        ({"preset": "slow"}, TypeError, "unknown option(s) 'preset'"),
+        ({"population": 2.5}, TypeError, "option 'population' must be int"),
+        ({"population": 2**40}, TypeError, "option 'population' must be int"),
+        ({"crossover": "high"}, TypeError, "option 'crossover' must be float"),
+        ({"path": "slow"}, ValueError, "unknown PlanePath 'slow'; valid names: fast, reference"),
+        ({"method": "plane", "plane": (1, 2)}, TypeError, "option 'plane'"),
+        ({"method": "plane", "plane": "xyz"}, TypeError, "option 'plane'"),
+        ({"seed": -1}, TypeError, "option 'seed' must be int"),
+        ({"seed": 2**64}, TypeError, "option 'seed'"),
+        ({"seed": 1.5}, TypeError, "option 'seed' must be int"),
         ({"dtype": "float16"}, ValueError, "dtype must be 'float64' or 'float32'"),
         ({"dtype": "int"}, ValueError, "dtype"),
-        ({"field": "big"}, TypeError, "option 'field'"),
+        ({"field": "big"}, TypeError, "option 'field' must be float"),
     ],
 )
 def test_bad_arguments(noisy, kwargs, exc, words):
@@ -191,9 +194,10 @@ def test_bad_arguments(noisy, kwargs, exc, words):
         ({"field": 0}, "field must be positive and finite"),
         ({"field": float("nan")}, "field must be positive and finite"),
         ({"method": "plane", "field": -1}, "field must be positive and finite"),
-        ({"method": "plane", "plane": (0, 0, 0)}, "the plane normal must be finite and non-zero"),
-        ({"method": "plane", "plane": (0, 0, 0), "path": "reference"}, "the plane normal must be finite and non-zero"),
-        ({"method": "plane", "plane": (1, float("nan"), 0)}, "the plane normal must be finite and non-zero"),
+        ({"method": "plane", "plane": (0, 0, 0)}, "MethodSettings::plane must be a finite, nonzero normal"),
+        ({"method": "plane", "plane": (0, 0, 0), "path": "reference"}, "MethodSettings::plane must be a finite, nonzero normal"),
+        ({"population": True}, "population must be at least 2"),  # pybind11 reads True as 1
+        ({"method": "plane", "plane": (1, float("nan"), 0)}, "MethodSettings::plane must be a finite, nonzero normal"),
     ],
 )
 def test_out_of_range_options_are_core_errors(noisy, kwargs, words):
@@ -204,9 +208,16 @@ def test_out_of_range_options_are_core_errors(noisy, kwargs, words):
     assert str(info.value) == f"invalid argument: {words}"
 
 
+def test_options_of_other_methods_are_accepted(noisy):
+    X, _ = noisy
+    # One MethodSettings for every method: plane ignores the GA's fields.
+    assert magcal.fit(X, "plane", population=10) == magcal.fit(X, "plane")
+
+
 def test_ga_settings_binding():
     p = magcal.GaSettings()
     assert repr(p) == repr(magcal.GaSettings.paper())
+    assert p == magcal.GaSettings.paper() and p != magcal.GaSettings.fast()
     assert "population=600" in repr(p) and "crossover=0.85" in repr(p)
     f = magcal.GaSettings.fast()
     assert (f.generations, f.population) == (60, 80)
@@ -219,5 +230,5 @@ def test_ga_settings_binding():
 
 def test_large_offset_and_raw_count_scale():
     X, truth = synth.make(1500, seed=9, scale=2000.0, offset=(40.0, -25.0, 60.0), noise=0.005)
-    cal = magcal.fit(X, "ga", preset="fast")
+    cal = magcal.fit(X, "ga", ga=magcal.GaSettings.fast())
     assert_recovers(cal, truth, b_tol=5e-3, h_tol=2e-2)

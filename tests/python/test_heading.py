@@ -54,7 +54,7 @@ def test_undefined_heading_is_nan():
 
 
 def test_heading_of_calibrated_samples(wagonwheel):
-    cal = magcal.fit(wagonwheel, "ga", preset="fast")
+    cal = magcal.fit(wagonwheel, "ga", ga=magcal.GaSettings.fast())
     h = magcal.heading(cal.apply(wagonwheel))
     assert h.shape == (len(wagonwheel),) and np.all(np.isfinite(h))
 

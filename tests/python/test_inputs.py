@@ -21,8 +21,8 @@ def same(a, b):
 def test_float32_input_is_computed_in_double(X):
     x32 = X.astype(np.float32)
     assert _core._sample_view(x32) == ("float32", False)
-    a = magcal.fit(x32, "ga", preset="fast")
-    b = magcal.fit(x32.astype(np.float64), "ga", preset="fast")
+    a = magcal.fit(x32, "ga", ga=magcal.GaSettings.fast())
+    b = magcal.fit(x32.astype(np.float64), "ga", ga=magcal.GaSettings.fast())
     assert a.diagnostics["dtype"] == "float64"
     assert same(a, b), "float32 read in place and widened row by row = converting first"
 
@@ -30,12 +30,12 @@ def test_float32_input_is_computed_in_double(X):
 def test_float32_computation(X, noisy):
     _, truth = noisy
     for x in (X, X.astype(np.float32)):
-        f = magcal.fit(x, "ga", preset="fast", dtype="float32")
+        f = magcal.fit(x, "ga", ga=magcal.GaSettings.fast(), dtype="float32")
         assert f.diagnostics["dtype"] == "float32"
-        d = magcal.fit(x, "ga", preset="fast")
+        d = magcal.fit(x, "ga", ga=magcal.GaSettings.fast())
         np.testing.assert_allclose(f.b, d.b, atol=1e-4 * truth.radius)
         np.testing.assert_allclose(f.H, d.H, rtol=2e-3, atol=2e-3 * np.abs(d.H).max())
-    assert magcal.fit(X, "ga", dtype=np.float32, preset="fast").diagnostics["dtype"] == "float32"
+    assert magcal.fit(X, "ga", dtype=np.float32, ga=magcal.GaSettings.fast()).diagnostics["dtype"] == "float32"
     assert magcal.fit(X, "plane", dtype="float32").diagnostics["dtype"] == "float32"
 
 
@@ -57,7 +57,7 @@ def test_strided_and_fortran_inputs_are_not_copied(X, view):
     dtype, copied = _core._sample_view(v)
     assert not copied and dtype == v.dtype.name
     contiguous = np.ascontiguousarray(v)
-    assert same(magcal.fit(v, "ga", preset="fast"), magcal.fit(contiguous, "ga", preset="fast"))
+    assert same(magcal.fit(v, "ga", ga=magcal.GaSettings.fast()), magcal.fit(contiguous, "ga", ga=magcal.GaSettings.fast()))
     assert same(magcal.fit(v, "plane"), magcal.fit(contiguous, "plane"))
     np.testing.assert_array_equal(magcal.plane_lambda(v, np.eye(3)), magcal.plane_lambda(contiguous, np.eye(3)))
 
@@ -80,7 +80,7 @@ def test_other_real_inputs_are_converted(X, convert):
     assert _core._sample_view(v) == ("float64", True)
     expect = np.array(v, dtype=np.float64)
     if len(expect) >= 10 and np.ptp(expect, axis=0).min() > 0:
-        assert same(magcal.fit(v, "ga", preset="fast"), magcal.fit(expect, "ga", preset="fast"))
+        assert same(magcal.fit(v, "ga", ga=magcal.GaSettings.fast()), magcal.fit(expect, "ga", ga=magcal.GaSettings.fast()))
 
 
 @pytest.mark.parametrize("dtype", [np.int16, np.int32, np.int64, np.uint16])
@@ -88,15 +88,15 @@ def test_integer_input(dtype):
     X, _ = __import__("synth").make(600, seed=11, scale=300.0, offset=(0.5, 0.6, 0.7), noise=0.003)
     xi = np.round(X).astype(dtype)
     assert _core._sample_view(xi) == ("float64", True)
-    a = magcal.fit(xi, "ga", preset="fast")
-    b = magcal.fit(xi.astype(np.float64), "ga", preset="fast")
+    a = magcal.fit(xi, "ga", ga=magcal.GaSettings.fast())
+    b = magcal.fit(xi.astype(np.float64), "ga", ga=magcal.GaSettings.fast())
     assert same(a, b)
     assert a.diagnostics["norm_spread"] < 0.01
 
 
 def test_wagonwheel_integers(wagonwheel):
     ints = wagonwheel.astype(np.int64)
-    assert same(magcal.fit(ints, "ga", preset="fast"), magcal.fit(wagonwheel, "ga", preset="fast"))
+    assert same(magcal.fit(ints, "ga", ga=magcal.GaSettings.fast()), magcal.fit(wagonwheel, "ga", ga=magcal.GaSettings.fast()))
 
 
 @pytest.mark.parametrize(
@@ -129,7 +129,7 @@ def test_wrong_dtype_is_type_error(bad):
 
 
 def test_apply_shapes(X):
-    cal = magcal.fit(X, "ga", preset="fast")
+    cal = magcal.fit(X, "ga", ga=magcal.GaSettings.fast())
     Y = cal.apply(X)
     assert Y.shape == X.shape and Y.dtype == np.float64
     np.testing.assert_allclose(Y, (X - cal.b) @ cal.G.T, rtol=1e-12, atol=1e-14)

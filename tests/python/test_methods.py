@@ -25,7 +25,7 @@ def b_error(cal, truth):
 
 
 def fast(method):
-    return {"preset": "fast"} if method == "ga-scale-free" else {}
+    return {"ga": magcal.GaSettings.fast()} if method == "ga-scale-free" else {}
 
 
 @pytest.fixture(scope="module")
@@ -96,7 +96,7 @@ def test_refine_reaches_the_auto_calibration(noisy, method):
     # auto refines on the Sampson distance, then polishes on the orthogonal one
     auto = magcal.fit(X, "auto")
     assert auto.diagnostics["polished"] is True
-    cal = magcal.fit(X, method, refine=True, refine_distance="orthogonal")
+    cal = magcal.fit(X, method, refine=True, distance="orthogonal")
     assert cal.diagnostics["refined"] is True
     # the same minimum (well within the statistical error, ~2e-4 here)
     np.testing.assert_allclose(cal.b, auto.b, atol=2e-5)
@@ -127,7 +127,7 @@ def test_auto_verdict_on_full_coverage(noisy):
     cal = magcal.fit(X, "auto")
     d = cal.diagnostics
     assert d["verdict"] == "good", d["reason"]
-    assert d["reason"].startswith("good:")
+    assert not d["reason"].startswith("good")  # the reason does not repeat the verdict
     assert d["cells_hit"] == d["cells_total"] == 26
     assert 0.5 * truth.noise < d["noise_sigma"] < 2.0 * truth.noise
     assert d["residual_relative"] < 0.05
@@ -145,10 +145,10 @@ def test_auto_verdict_on_a_hemisphere():
 
 def test_diagnose_option(noisy):
     X, _ = noisy
-    plain = magcal.fit(X, "als")
-    assert "verdict" not in plain.diagnostics
+    plain = magcal.fit(X, "als", diagnose=False)
+    assert "verdict" not in plain.diagnostics and plain.result.diagnostics is None
     assert plain.diagnostics["refined"] is False
-    judged = magcal.fit(X, "als", diagnose=True)
+    judged = magcal.fit(X, "als")  # MethodSettings.diagnose is true for every method
     assert judged.diagnostics["verdict"] == "good"
     np.testing.assert_array_equal(judged.G, plain.G)
     quiet = magcal.fit(X, "auto", diagnose=False)
@@ -157,12 +157,12 @@ def test_diagnose_option(noisy):
 
 def test_ga_scale_free_diagnostics(noisy):
     X, _ = noisy
-    cal = magcal.fit(X, "ga-scale-free", preset="fast", quality="norm_spread", seed=3)
+    cal = magcal.fit(X, "ga-scale-free", ga=magcal.GaSettings.fast(), quality="norm_spread", seed=3)
     d = cal.diagnostics
     assert d["quality"] == "norm_spread" and d["seed"] == 3
     assert len(d["fitness_history"]) == d["ga_settings"]["generations"] > 0
     assert d["ga_evaluations"] > 0 and len(d["plane_normal"]) == 3
-    again = magcal.fit(X, "ga-scale-free", preset="fast", quality="norm_spread", seed=3, threads=1)
+    again = magcal.fit(X, "ga-scale-free", ga=magcal.GaSettings.fast(), quality="norm_spread", seed=3, threads=1)
     np.testing.assert_array_equal(again.G, cal.G)
 
 
@@ -172,12 +172,14 @@ def test_planar_samples_are_refused(method):
     t = rng.uniform(0, 2 * np.pi, 500)
     # a turntable: one rotation axis, thickness off the plane only noise
     X = np.c_[np.cos(t), 0.8 * np.sin(t), np.full(t.size, 0.2)] + 0.005 * rng.normal(size=(t.size, 3))
-    # auto returns single-plane fits with a warning unless asked to refuse
-    # (tests/python/test_accuracy.py); the others refuse by default.
-    opts = {**fast(method), **({"refuse_planar": True} if method == "auto" else {})}
+    # Every method returns single-plane fits with a warning unless asked to
+    # refuse (refuse_planar is false for every method, as in C++).
     with pytest.raises(magcal.CalibrationError) as e:
-        magcal.fit(X, method, **opts)
+        magcal.fit(X, method, refuse_planar=True, **fast(method))
     assert e.value.code == "degenerate"
+    with pytest.warns(magcal.CalibrationWarning):
+        cal = magcal.fit(X, method, **fast(method))
+    assert cal.diagnostics["verdict"] == "degenerate"
 
 
 def test_refine_distance_and_polish(noisy):
@@ -186,20 +188,22 @@ def test_refine_distance_and_polish(noisy):
     assert auto.diagnostics["polished"] is True  # full coverage: the starts agree
     # auto's polish is the orthogonal refinement of its Sampson choice; the
     # orthogonal refinement of ALS reaches the same minimum.
-    ortho = magcal.fit(X, "als", refine=True, refine_distance="orthogonal")
+    ortho = magcal.fit(X, "als", refine=True, distance="orthogonal")
     np.testing.assert_allclose(ortho.b, auto.b, atol=1e-7 * truth.radius)
     np.testing.assert_allclose(ortho.G, auto.G, rtol=1e-6)
     sampson = magcal.fit(X, "als", refine=True)
     assert np.linalg.norm(sampson.b - auto.b) > 0  # a different (biased) minimum
     assert np.linalg.norm(sampson.b - auto.b) < 0.01 * truth.radius  # an O(sigma^2) one
-    all_ortho = magcal.fit(X, "auto", refine_distance="orthogonal")
+    all_ortho = magcal.fit(X, "auto", distance="orthogonal")
     assert all_ortho.diagnostics["polished"] is False  # already orthogonal
     np.testing.assert_allclose(all_ortho.b, auto.b, atol=1e-6 * truth.radius)
     assert magcal.fit(X, "als", refine=True).diagnostics.get("polished", False) is False
-    with pytest.raises(ValueError, match="refine_distance"):
-        magcal.fit(X, "als", refine=True, refine_distance="euclid")
-    with pytest.raises(ValueError, match="refine_distance"):
-        _core.fit_method(X, "auto", refine_distance="euclid")
+    with pytest.raises(ValueError, match="unknown RefineDistance 'euclid'; valid names: sampson, orthogonal, calibrated"):
+        magcal.fit(X, "als", refine=True, distance="euclid")
+    with pytest.raises(ValueError, match="RefineDistance"):
+        magcal.fit(X, "auto", refinement_distance="euclid")
+    with pytest.raises(ValueError, match="RefineDistance"):
+        _core.RefineDistance.parse("euclid")
 
 
 def _field_noise(seed, noise=0.03, n=1500):
@@ -226,52 +230,47 @@ def test_noise_frame():
     assert "noise_frame_test" not in sensor.diagnostics
     assert rel(auto.H, truth.H()) < rel(sensor.H, truth.H())
     # The field-frame report is the calibrated-frame refinement's minimum.
-    calib = magcal.fit(X, "als", refine=True, refine_distance="calibrated")
+    calib = magcal.fit(X, "als", refine=True, distance="calibrated")
     np.testing.assert_allclose(calib.b, auto.b, atol=1e-6)
-    assert magcal.fit(X, "auto", refine_distance="calibrated").diagnostics["noise_frame"] == "field"
+    assert magcal.fit(X, "auto", distance="calibrated").diagnostics["noise_frame"] == "field"
     Xs, _ = synth.make(1500, seed=5, scales=(1.5, 1.0, 0.6), noise=0.03)
     ds = magcal.fit(Xs, "auto").diagnostics
     assert ds["noise_frame"] == "sensor" and ds["noise_frame_test"]["z"] < 1.96
-    with pytest.raises(TypeError, match="True or False"):
+    with pytest.raises(TypeError, match="option 'select_noise_frame' must be bool"):
         magcal.fit(X, "auto", select_noise_frame="yes")
-    with pytest.raises(TypeError, match="unknown option"):
-        magcal.fit(X, "als", select_noise_frame=True)
+    # one MethodSettings for every method: als ignores select_noise_frame
+    assert magcal.fit(X, "als", select_noise_frame=False) == magcal.fit(X, "als")
 
 
 def test_error_paths(noisy):
     X, _ = noisy
     with pytest.raises(TypeError, match="unknown option"):
-        magcal.fit(X, "als", preset="fast")
-    with pytest.raises(TypeError, match="unknown option"):
-        magcal.fit(X, "auto", refine=True)
-    with pytest.raises(TypeError, match="True or False"):
-        magcal.fit(X, "sphere", refine=1)
-    with pytest.raises(ValueError, match="quality"):
+        magcal.fit(X, "als", refine_max_iterations=3)  # renamed: refinement_max_iterations
+    with pytest.raises(TypeError, match="option 'refine' must be bool"):
+        magcal.fit(X, "sphere", refine="yes")
+    with pytest.raises(ValueError, match="unknown PlaneQuality 'lambda'"):
         magcal.fit(X, "ga-scale-free", quality="lambda")
     with pytest.raises(magcal.CalibrationError):
         magcal.fit(X[:5], "auto")
     with pytest.raises(magcal.CalibrationError):
         magcal.fit(np.where(np.arange(len(X))[:, None] == 3, np.nan, X), "li-griffiths")
-    with pytest.raises(magcal.CalibrationError) as e:
+    with pytest.raises(ValueError, match="unknown method 'nope'; valid names: .*li-griffiths"):
         _core.fit_method(X, "nope")
-    assert e.value.code == "invalid_argument"
     with pytest.raises(ValueError, match="shape"):
         magcal.fit(X[:, :2], "minmax")
 
 
 def test_option_defaults_are_the_bindings():
-    """_fit's documented defaults are the binding's, which are C++'s."""
-    first = _core.fit_method.__doc__.strip().splitlines()[0]
-    fn = ast.parse(f"def {first}: ...").body[0]
-    rt = {a.arg: ast.literal_eval(d) for a, d in zip(fn.args.kwonlyargs, fn.args.kw_defaults) if d is not None}
-    for spec in _fit._METHODS.values():
-        for name, default in spec.options.items():
-            if name in rt and name != "diagnose" and (spec.name, name) != ("auto", "refuse_planar"):
-                assert default == rt[name], (spec.name, name)
-    assert _fit._METHODS["auto"].options["diagnose"] is True
-    # auto returns single-plane fits with verdict "degenerate" and a warning
-    # by default (docs/methods.md, "Single-plane samples").
-    assert _fit._METHODS["auto"].options["refuse_planar"] is False
+    """fit() keeps no defaults: it starts from _core.MethodSettings(), the C++ one."""
+    assert _fit.settings_from_options() == _core.MethodSettings()
+    s = _core.MethodSettings()
+    assert s.diagnose is True and s.refuse_planar is False  # one policy for every method
+    assert _fit.settings_from_options(refinement_max_iterations=7).refinement.max_iterations == 7
+    assert _fit.settings_from_options(max_iterations=7) == _fit.settings_from_options(refinement_max_iterations=7)
+    assert _fit.settings_from_options(als_noise_sigma=0.1).als.noise_sigma == 0.1
+    assert _fit.settings_from_options(seed=4, ga=_core.GaSettings.fast()).ga == _fit.settings_from_options(
+        ga=_core.GaSettings.fast(), ga_seed=4
+    ).ga
 
 
 def test_cli_methods(tmp_path, noisy, capsys):
@@ -282,7 +281,7 @@ def test_cli_methods(tmp_path, noisy, capsys):
     np.savetxt(f, X, delimiter=",", header="mx,my,mz", comments="")
     assert cli.main(["fit", str(f), "--method", "auto"]) == 0
     out = capsys.readouterr().out
-    assert "method    auto:" in out and "verdict   good: " in out and "good: good:" not in out
+    assert "method    auto:" in out and "verdict   good: " in out and "good: good" not in out
     assert cli.main(["fit", str(f), "--method", "ga-scale-free", "--preset", "fast", "--threads", "1"]) == 0
     assert "preset 'fast'" in capsys.readouterr().out
     try:

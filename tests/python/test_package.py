@@ -32,7 +32,7 @@ def test_demo_job_on_the_real_recording(wagonwheel):
 
 def test_second_recording(wagonwheel):
     X = np.loadtxt(DATA / "bazhin.csv", delimiter=",", skiprows=1)
-    cal = magcal.fit(X, "ga", preset="fast")
+    cal = magcal.fit(X, "ga", ga=magcal.GaSettings.fast())
     assert cal.diagnostics["norm_spread"] < 0.05
 
 

@@ -13,7 +13,7 @@ import magcal
 import synth
 
 #: Options that keep the GA methods quick; the others take none.
-FAST = {"ga": {"preset": "fast"}, "ga-scale-free": {"preset": "fast"}}
+FAST = {"ga": {"ga": magcal.GaSettings.fast()}, "ga-scale-free": {"ga": magcal.GaSettings.fast()}}
 METHODS = sorted(magcal.methods())
 #: Reproducibility under rescaling/duplication in double: 1e-9 for every
 #: method (ga-scale-free polishes its GA plane to make it so, docs/robustness.md).
@@ -96,6 +96,17 @@ def test_float32_refuses_what_float_cannot_resolve(method):
     quantised to about a tenth of the radius. The float path says so (and
     what to do); double still fits."""
     X, truth = synth.make(1500, seed=6, offset=(6e5, -7e5, 4e5), noise=0.0)
+    if method == "minmax":
+        # minmax reads the extremes and needs no conditioning: it returns a
+        # calibration, and the judge (diagnose, which conditions) says why
+        # it cannot be trusted, as the C++ fit_method does (refuse_planar
+        # is off by default, so nothing else conditions the samples).
+        with pytest.warns(magcal.CalibrationWarning) as caught:
+            cal = fit(X, method, dtype="float32")
+        assert cal.diagnostics["verdict"] == "degenerate"
+        msg = str(caught[0].message)
+        assert "numerical range" in msg and "use double" in msg and "subtract" in msg, msg
+        return
     with pytest.raises(magcal.CalibrationError) as info:
         fit(X, method, dtype="float32")
     assert info.value.code == "numerical_range"
@@ -175,10 +186,20 @@ def test_degenerate_clouds(method, kind):
         "line": np.c_[t, 2 * t + 1, -t],
         "plane": np.c_[np.cos(t), np.sin(t), np.full_like(t, 0.5)],  # a level turntable
     }[kind]
+    if method == "minmax" and kind == "line":
+        # minmax reads the per-axis extremes, not the conditioned cloud (the
+        # planarity check that conditioned it is off by default,
+        # refuse_planar): it fits a line, and the judge says degenerate.
+        with pytest.warns(magcal.CalibrationWarning, match="lie on a line"):
+            cal = fit(X, method)
+        assert cal.diagnostics["verdict"] == "degenerate"
+        return
     with pytest.raises(magcal.CalibrationError) as info:
         fit(X, method)
     assert info.value.code == "degenerate"
     msg = str(info.value)
+    if method == "minmax":
+        kind = "never changes"  # an axis of a point or a level circle: min == max
     assert kind in msg and ("rotate" in msg or "tilt" in msg), msg
 
 

@@ -84,6 +84,10 @@ def test_function_signatures_match(name):
     assert normalise(ast.unparse(stub.returns)) == normalise(ast.unparse(rt.returns))
 
 
+def _is_enum(cls) -> bool:
+    return hasattr(cls, "__members__")
+
+
 @pytest.mark.parametrize("cls", sorted(stub_classes()))
 def test_class_members_match(cls):
     node = stub_classes()[cls]
@@ -91,6 +95,13 @@ def test_class_members_match(cls):
     runtime = {n for n in vars(runtime_cls) if not n.startswith("_")}
     fields = stub_variables(node.body)
     methods = stub_functions(node.body)
+    if _is_enum(runtime_cls):
+        # enumerators: `name: ClassVar[Enum]`, exactly the C++ enumerators
+        values = {n for n, a in fields.items() if ast.unparse(a.annotation).startswith("ClassVar")}
+        assert values == set(runtime_cls.__members__), cls
+        fields = {n: a for n, a in fields.items() if n not in values}
+        runtime -= values
+        assert {"parse", "names"} <= set(methods), cls
     assert (set(fields) | set(methods)) - {"__init__"} == runtime
     assert ("__init__" in methods) == _constructible(runtime_cls)
     for name, ann in fields.items():  # attributes: read-write properties
@@ -102,6 +113,8 @@ def test_class_members_match(cls):
         member = vars(runtime_cls)[name]
         is_prop = any(isinstance(d, ast.Name) and d.id == "property" for d in fn.decorator_list)
         is_static = any(isinstance(d, ast.Name) and d.id == "staticmethod" for d in fn.decorator_list)
+        if _is_enum(runtime_cls) and name in ("__init__", "name", "value"):
+            continue  # pybind11's enum machinery
         if is_prop:
             assert isinstance(member, property) and member.fset is None, f"{name} is read-only"
             rt = member.fget.__doc__.strip().split("->")[-1].strip()
@@ -114,6 +127,8 @@ def test_class_members_match(cls):
 
 
 def _constructible(cls) -> bool:
+    if _is_enum(cls):
+        return True
     try:
         cls()
     except TypeError as e:
@@ -123,11 +138,10 @@ def _constructible(cls) -> bool:
 
 
 def test_ga_options_are_the_settings_fields():
+    # fit()'s options are read from the binding: every GaSettings field is one
     fields = {n for n, v in vars(_core.GaSettings).items() if isinstance(v, property)}
-    assert set(_fit.GA_INT_OPTIONS) | set(_fit.GA_FLOAT_OPTIONS) | {"seed"} == fields
-    p = _core.GaSettings.paper()
-    assert all(isinstance(getattr(p, n), int) for n in _fit.GA_INT_OPTIONS)
-    assert all(isinstance(getattr(p, n), float) for n in _fit.GA_FLOAT_OPTIONS)
+    table = _fit.fit_options()
+    assert {n for n, path in table.items() if path[:1] == ("ga",) and len(path) == 2} == fields | {f"ga_{n}" for n in fields}
 
 
 def test_package_is_typed_and_exports():

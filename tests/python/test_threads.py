@@ -12,7 +12,7 @@ import pytest
 import magcal
 
 
-@pytest.mark.parametrize("options", [{"preset": "fast"}, {"population": 300, "generations": 40}])
+@pytest.mark.parametrize("options", [{"ga": magcal.GaSettings.fast()}, {"population": 300, "generations": 40}])
 def test_thread_count_does_not_change_the_result(wagonwheel, options):
     serial = magcal.fit(wagonwheel, "ga", threads=1, **options)
     for threads in (2, 3, 0):
@@ -26,8 +26,8 @@ def test_thread_count_does_not_change_the_result(wagonwheel, options):
 
 def test_fits_from_python_threads_equal_serial(wagonwheel, noisy):
     jobs = [
-        (wagonwheel, "ga", {"preset": "fast", "seed": s, "threads": t}) for s, t in [(0, 1), (1, 2), (2, 0), (3, 1)]
-    ] + [(noisy[0], "plane", {"plane": (0.1, 0.2, 1.0)}), (noisy[0], "ga", {"preset": "fast", "dtype": "float32"})]
+        (wagonwheel, "ga", {"ga": magcal.GaSettings.fast(), "seed": s, "threads": t}) for s, t in [(0, 1), (1, 2), (2, 0), (3, 1)]
+    ] + [(noisy[0], "plane", {"plane": (0.1, 0.2, 1.0)}), (noisy[0], "ga", {"ga": magcal.GaSettings.fast(), "dtype": "float32"})]
     serial = [magcal.fit(X, m, **o) for X, m, o in jobs]
     with ThreadPoolExecutor(max_workers=4) as pool:
         for _ in range(2):
