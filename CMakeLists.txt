@@ -13,6 +13,10 @@ option(MAGCAL_BUILD_PYTHON "Build the Python extension (used by pip install)" OF
 option(MAGCAL_WITH_OPENMP "Use OpenMP for the parallel GA when available" ON)
 option(MAGCAL_SANITIZE "Build tests, examples and benchmarks with AddressSanitizer and UBSan" OFF)
 option(MAGCAL_BUILD_FUZZ "Build the libFuzzer target tests/fuzz (clang only)" OFF)
+option(MAGCAL_BUILD_INSTANCES
+       "Build and install magcal::instances, the compiled float and double instances of every fit entry point" OFF)
+set(MAGCAL_INSTANCE_SAMPLES "xd;xf;map" CACHE STRING
+    "Sample types of magcal::instances: xd (Eigen::MatrixXd), xf (Eigen::MatrixXf), map (magcal::SampleMap<double/float>)")
 
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
@@ -33,14 +37,6 @@ target_link_libraries(magcal INTERFACE Eigen3::Eigen)
 install(TARGETS magcal EXPORT magcalTargets)
 install(DIRECTORY include/magcal DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT magcalTargets NAMESPACE magcal:: DESTINATION ${CMAKE_INSTALL_DATADIR}/magcal/cmake)
-configure_package_config_file(cmake/magcalConfig.cmake.in
-  ${CMAKE_CURRENT_BINARY_DIR}/magcalConfig.cmake
-  INSTALL_DESTINATION ${CMAKE_INSTALL_DATADIR}/magcal/cmake)
-write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/magcalConfigVersion.cmake
-  COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
-install(FILES ${CMAKE_CURRENT_BINARY_DIR}/magcalConfig.cmake
-              ${CMAKE_CURRENT_BINARY_DIR}/magcalConfigVersion.cmake
-        DESTINATION ${CMAKE_INSTALL_DATADIR}/magcal/cmake)
 
 # Everything below is for magcal's own builds, not for consumers.
 if(MAGCAL_BUILD_TESTS OR MAGCAL_BUILD_BENCH OR MAGCAL_BUILD_EXAMPLES OR MAGCAL_BUILD_PYTHON
@@ -83,6 +79,18 @@ if(MAGCAL_BUILD_TESTS OR MAGCAL_BUILD_BENCH OR MAGCAL_BUILD_EXAMPLES OR MAGCAL_B
       "Folder with the shared real recordings (optional)")
 endif()
 
+# The compiled instances: for users who ask (MAGCAL_BUILD_INSTANCES) and for
+# magcal's own tests, fuzz replay and Python extension, which link them
+# instead of instantiating the fits themselves.
+set(MAGCAL_INSTANCES_OPENMP OFF)
+if(MAGCAL_BUILD_INSTANCES)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/magcal_instances.cmake)
+endif()
+if(MAGCAL_BUILD_INSTANCES)
+  install(TARGETS magcal_instances EXPORT magcalTargets
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+endif()
+
 if(MAGCAL_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
@@ -99,3 +107,18 @@ endif()
 if(MAGCAL_BUILD_PYTHON)
   add_subdirectory(python)
 endif()
+
+# The package files (after the instances: the config needs OpenMP when they use it).
+configure_package_config_file(cmake/magcalConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/magcalConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_DATADIR}/magcal/cmake)
+if(MAGCAL_BUILD_INSTANCES)
+  set(_magcal_arch "")  # a compiled library: the architecture matters
+else()
+  set(_magcal_arch ARCH_INDEPENDENT)
+endif()
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/magcalConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion ${_magcal_arch})
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/magcalConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/magcalConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/magcal/cmake)

@@ -36,3 +36,6 @@
 #include "magcal/quality/diagnostics.hpp"
 #include "magcal/methods/auto.hpp"
 #include "magcal/methods/registry.hpp"
+// Extern declarations of the compiled instances when magcal::instances is
+// linked (MAGCAL_EXTERN_INSTANCES); nothing otherwise.
+#include "magcal/instances.hpp"
