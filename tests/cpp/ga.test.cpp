@@ -324,12 +324,11 @@ TEST_CASE("FastMod gives x % d exactly (the GA's tournament draws)", "[ga]") {
   for (const std::uint32_t d : {1u, 2u, 3u, 7u, 80u, 600u, 601u, 1024u, 65537u, 2147483647u,
                                 4294967295u}) {
     const magcal::detail::FastMod m(d);
-    // mod_lanes: the same numbers lane by lane, as the GA's vectorised
-    // child loop uses it (a vector of lanes, and a plain uint64).
+    // mod_lanes lane by lane, as the GA's vectorised child loop uses it (a
+    // vector of lanes, and a plain uint64).
     constexpr int L = magcal::detail::simd_lanes<double>();
     using UP = magcal::detail::UPack<L>;
     for (std::uint32_t x : {0u, 1u, d - 1, d, d + 1, 2147483647u, 4294967295u}) {
-      CHECK(m.mod(x) == x % d);
       CHECK(m.mod_lanes(std::uint64_t{x}) == x % d);
     }
     for (int i = 0; i < 2000; i += L) {
@@ -341,9 +340,45 @@ TEST_CASE("FastMod gives x % d exactly (the GA's tournament draws)", "[ga]") {
       std::memcpy(&v, lanes, sizeof v);
       const typename UP::U r = m.mod_lanes(v);
       for (int l = 0; l < L; ++l) {
-        CHECK(m.mod(xs[l]) == xs[l] % d);
+        CHECK(m.mod_lanes(std::uint64_t{xs[l]}) == xs[l] % d);
         CHECK(UP::get(r, l) == xs[l] % d);
       }
     }
   }
+}
+
+TEST_CASE("SplitMix64 on SIMD lanes draws what the scalar generator draws", "[ga]") {
+  using magcal::detail::SplitMix64;
+  constexpr int L = magcal::detail::simd_lanes<double>();
+  using UP = magcal::detail::UPack<L>;
+  using DP = magcal::detail::Pack<double, L>;
+  std::mt19937_64 seeds(11);
+  for (int rep = 0; rep < 50; ++rep) {
+    std::uint64_t s[L];
+    for (int l = 0; l < L; ++l) s[l] = seeds();
+    typename UP::U v = UP::bc(0);
+    std::memcpy(&v, s, sizeof v);
+    SplitMix64<typename UP::U> lanes{v};
+    for (int k = 0; k < 8; ++k) {
+      const typename UP::U r = lanes.next();
+      const typename UP::V u = magcal::detail::uniform53<L>(r);
+      const typename UP::V z = magcal::detail::irwin_hall4<L>(r);
+      for (int l = 0; l < L; ++l) {
+        SplitMix64<std::uint64_t> one{s[l]};
+        for (int j = 0; j < k; ++j) one.next();
+        const std::uint64_t x = one.next();
+        CHECK(UP::get(r, l) == x);
+        // The definitions: the top 53 bits as a fraction, and the centred,
+        // scaled sum of the four 16-bit fields.
+        CHECK(DP::get(u, l) == static_cast<double>(x >> 11) * 0x1.0p-53);
+        const double sum = static_cast<double>((x & 0xFFFF) + ((x >> 16) & 0xFFFF) +
+                                               ((x >> 32) & 0xFFFF) + (x >> 48));
+        CHECK(DP::get(z, l) == (sum - 4 * 32767.5) * (1.7320508075688772 / 65536.0));
+        CHECK(magcal::detail::uniform53<1>(x) == DP::get(u, l));
+      }
+    }
+  }
+  // mix64 is the first draw from a state.
+  CHECK(magcal::detail::mix64(0) == SplitMix64<std::uint64_t>{0}.next());
+  CHECK(magcal::detail::mix64(0) == 0xE220A8397B1DCDAFull);  // SplitMix64's first output from seed 0
 }

@@ -13,7 +13,8 @@ namespace {
 
 /// The point of `plane` with free coordinates (u, v) (plane.hpp's order:
 /// x-branch (y, z), y-branch (x, z), z-branch (x, y)); the eliminated one
-/// solves a x + b y + g z + z0 = 1 directly.
+/// solves a x + b y + g z = 1 directly (z0 = 0: the offset does not enter
+/// the constraint).
 Eigen::Vector3d point_on(const Plane<double>& plane, double u, double v) {
   const int e = static_cast<int>(plane.branch());
   const int iu = e == 0 ? 1 : 0, iv = e == 2 ? 1 : 2;
@@ -21,7 +22,7 @@ Eigen::Vector3d point_on(const Plane<double>& plane, double u, double v) {
   x[iu] = u;
   x[iv] = v;
   const Eigen::Vector3d& n = plane.normal;
-  x[e] = (1 - plane.offset - n[iu] * u - n[iv] * v) / n[e];
+  x[e] = (1 - n[iu] * u - n[iv] * v) / n[e];
   return x;
 }
 
@@ -60,8 +61,6 @@ TEST_CASE("Plane::branch picks the largest |coefficient|, ties go to z then y", 
   CHECK(Plane<double>(1.0, -1.0, 0.5).branch() == Branch::y);
   CHECK(Plane<double>(2.0, 0.5, -2.0).branch() == Branch::z);
   CHECK(Plane<double>(0.1, 2.0, 2.0).branch() == Branch::z);
-  // The offset plays no part.
-  CHECK(Plane<double>(1.0, 0.5, 0.2, 100.0).branch() == Branch::x);
 }
 
 TEST_CASE("Plane::slopes are Eq. 19/20's ratios for each branch", "[plane]") {

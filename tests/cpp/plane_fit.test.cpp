@@ -156,30 +156,6 @@ TEST_CASE("fit_plane: reference and fast path give the same calibration", "[plan
   }
 }
 
-TEST_CASE("the plane offset z0 does not change the solution", "[plane_fit]") {
-  const auto c = make(Coverage::full, 0.01, 1000, 6);
-  const auto cs = magcal::condition_samples<double>(c.X);
-  REQUIRE(cs.ok());
-  const auto solver = PlaneSolver<double>::create(cs.value());
-  REQUIRE(solver.ok());
-  const Eigen::Vector3d n(0.3, -1.0, 0.6);
-  const auto f0 = solver_solve(*solver, Plane<double>(n, 0.0));
-  const auto r0 = magcal::solve_plane_reference(cs.value(), Plane<double>(n, 0.0));
-  REQUIRE(f0.ok());
-  REQUIRE(r0.ok());
-  for (const double z0 : {-5.0, 0.5, 1.0, 1e6}) {
-    const auto f = solver_solve(*solver, Plane<double>(n, z0));
-    const auto r = magcal::solve_plane_reference(cs.value(), Plane<double>(n, z0));
-    REQUIRE(f.ok());
-    REQUIRE(r.ok());
-    CHECK(f->lambda == f0->lambda);
-    CHECK(f->k == f0->k);
-    CHECK(r->lambda == r0->lambda);
-    CHECK(r->k == r0->k);
-    CHECK(f->plane.offset == z0);
-  }
-}
-
 TEST_CASE("lambda depends on the direction of the normal only, -n is the same plane",
           "[plane_fit]") {
   const auto c = make(Coverage::cap, 0.01, 1000, 7);

@@ -120,13 +120,276 @@ MAGCAL_ALWAYS_INLINE typename Pack<double, L>::V clamp_gene(typename Pack<double
   return DP::select(x < one, x, one);            // std::min(1.0, x)
 }
 
-inline double median_abs(std::vector<double> v) {
+/// The GA's arrays, allocated once before the first generation: the
+/// population and its fitness, and the next generation being built.
+struct GaBuffers {
+  explicit GaBuffers(int P)
+      : pop(static_cast<std::size_t>(P)), child(static_cast<std::size_t>(P)),
+        fit(static_cast<std::size_t>(P)), cfit(static_cast<std::size_t>(P)),
+        parent(static_cast<std::size_t>(P)), uacc(static_cast<std::size_t>(P)) {}
+  std::vector<Eigen::Vector3d> pop, child;  ///< this generation's genes, the next one's
+  std::vector<double> fit, cfit;            ///< their fitness
+  std::vector<int> parent;                  ///< each child's first parent (a slot of pop)
+  std::vector<double> uacc;                 ///< each child's Metropolis uniform
+  /// The children become the population.
+  void next_generation() {
+    pop.swap(child);
+    fit.swap(cfit);
+  }
+};
+
+/// Generation 0: uniform in the gene box, away from the zero vector; slot i
+/// draws from Rng(seed, 0xA11CE, i). Evaluated in the backend's ranges.
+template <class Fitness, class Backend>
+void initial_population(const Fitness& fitness, const GaSettings& set, const Backend& backend,
+                        GaBuffers& b) {
+  backend.for_range(set.population, [&](int begin, int end) {
+    for (int i = begin; i < end; ++i) {
+      Rng rng(set.seed, 0xA11CEull, static_cast<std::uint64_t>(i));
+      Eigen::Vector3d g;
+      do {
+        g = Eigen::Vector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
+      } while (g.squaredNorm() < 1e-2);
+      b.pop[static_cast<std::size_t>(i)] = g;
+    }
+    evaluate_range(fitness, b.pop.data(), b.fit.data(), begin, end);
+  });
+}
+
+/// The Metropolis normalisation: fitness differences are measured in units
+/// of the median |S| of generation 0's finite positive fitnesses (1 if there
+/// is none), so T does not depend on the units of the data or on the scale
+/// of the fitness.
+inline double fitness_scale(const std::vector<double>& fit) {
+  std::vector<double> v;
+  v.reserve(fit.size());
+  for (double f : fit)
+    if (std::isfinite(f) && f > 0) v.push_back(f);
   if (v.empty()) return 1.0;
-  for (double& x : v) x = std::abs(x);
   const std::size_t mid = v.size() / 2;
   std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid), v.end());
   return v[mid] > 0 ? v[mid] : 1.0;
 }
+
+/// A probability as a threshold on 16-bit uniforms (p rounded to 2^-16).
+inline std::uint32_t threshold16(double p) {
+  return static_cast<std::uint32_t>(std::llround(p * 65536.0));
+}
+
+/// What one generation runs with.
+struct GaGeneration {
+  double dscale;                      ///< 1 / (fitness scale * T_g): Metropolis units
+  double sigma;                       ///< mutation step sigma_g
+  std::uint32_t mutation_threshold;   ///< mutation probability p_m,g (threshold16)
+  std::uint64_t base;                 ///< start state of its SplitMix64 sequence
+};
+
+/// The schedules (docs/ga.md): geometric cooling T_g = T_0 r^g, the mutation
+/// probability decaying linearly and its step geometrically, and the start
+/// state of each generation's random sequence, mixed from the seed and g.
+class GaSchedule {
+ public:
+  GaSchedule(const GaSettings& set, double inv_scale)
+      : set_(set), inv_scale_(inv_scale), G_(set.generations),
+        cool_(G_ > 1 ? std::pow(set.final_temperature_ratio, 1.0 / static_cast<double>(G_ - 1))
+                     : 1.0),
+        sig_decay_(G_ > 1 ? std::pow(set.mutation_sigma_final / set.mutation_sigma, 1.0 / (G_ - 1))
+                          : 1.0),
+        seed_key_(mix64(set.seed ^ 0x6A09E667F3BCC909ull)) {}
+
+  GaGeneration at(int gen) const {
+    const double frac = G_ > 1 ? static_cast<double>(gen) / (G_ - 1) : 0.0;
+    const double T = set_.temperature * std::pow(cool_, gen);
+    const double pm = set_.mutation * (1.0 - (1.0 - set_.final_mutation_ratio) * frac);
+    GaGeneration g;
+    g.sigma = set_.mutation_sigma * std::pow(sig_decay_, gen);
+    g.mutation_threshold = threshold16(pm);
+    g.dscale = inv_scale_ / T;
+    g.base = mix64(seed_key_ ^ (static_cast<std::uint64_t>(gen + 1) * 0xD1B54A32D192ED03ull));
+    return g;
+  }
+
+ private:
+  const GaSettings& set_;
+  double inv_scale_;
+  int G_;
+  double cool_, sig_decay_;
+  std::uint64_t seed_key_;
+};
+
+/// Selection, crossover and mutation: builds the children of one
+/// generation (docs/ga.md, "Operators" and "Determinism"). Child i of
+/// generation g reads its own segment of one SplitMix64 sequence, from
+/// GaGeneration::base, `tournament` + 6 draws long: t draws of two 32-bit
+/// candidate indices each, one of four 16-bit decisions (crossover, mutation
+/// of each gene), one of three 21-bit BLX uniforms, three mutation normals
+/// and one Metropolis uniform. Every draw is made whether it is used or not,
+/// so the operators are branch-free selects. kL slots are built at a time
+/// across SIMD lanes (structure of arrays: lane l is slot i0 + l); tail
+/// lanes go through the same code and are dropped, so a child does not
+/// depend on the range it is built in.
+class ChildBuilder {
+ public:
+  static constexpr int kL = simd_lanes<double>();
+  using UP = UPack<kL>;
+  using DP = Pack<double, kL>;
+  using U = typename UP::U;
+  using V = typename UP::V;
+  using M = typename UP::M;
+
+  explicit ChildBuilder(const GaSettings& set)
+      : modP_(static_cast<std::uint32_t>(set.population)), tour_(set.tournament),
+        cross_thr_(threshold16(set.crossover)),
+        seg_step_(static_cast<std::uint64_t>(set.tournament + 6) * SplitMix64<U>::kGamma),
+        lane_offset_(UP::iota() * seg_step_) {}
+
+  /// The children of slots [begin, end) into b.child, with their first
+  /// parents and Metropolis uniforms; reads only b.pop and b.fit.
+  void build(int begin, int end, const GaGeneration& gen, GaBuffers& b) const {
+    const double* const fitp = b.fit.data();
+    const double* const popp = b.pop.data()->data();
+    const FastMod modP = modP_;
+    const int tour = tour_;
+    const U cthr = UP::bc(cross_thr_), mthr = UP::bc(gen.mutation_threshold);
+    const U lane_offset = lane_offset_;
+    const std::uint64_t seg_step = seg_step_, base = gen.base;
+    const double sig = gen.sigma;
+    for (int i0 = begin; i0 < end; i0 += kL) {
+      SplitMix64<U> rng{UP::bc(base + static_cast<std::uint64_t>(i0) * seg_step) + lane_offset};
+      U w[2];
+      tournaments(rng, modP, tour, fitp, w);
+      const U dec = rng.next();
+      const U ub = rng.next();
+      V y[3];
+      vary(rng, popp, w, dec, ub, cthr, mthr, sig, y);
+      const V ua = uniform53<kL>(rng.next());
+      const int g = end - i0 < kL ? end - i0 : kL;
+      for (int l = 0; l < g; ++l) {
+        const std::size_t si = static_cast<std::size_t>(i0 + l);
+        b.child[si] = Eigen::Vector3d(DP::get(y[0], l), DP::get(y[1], l), DP::get(y[2], l));
+        b.parent[si] = static_cast<int>(UP::get(w[0], l));
+        b.uacc[si] = DP::get(ua, l);
+      }
+    }
+  }
+
+ private:
+  /// Two tournaments of `tour` candidates: 0 .. t-1 for the first parent,
+  /// t .. 2t-1 for the second, two per draw (low half first, modulo P).
+  /// Ties keep the earlier candidate.
+  static MAGCAL_ALWAYS_INLINE void tournaments(SplitMix64<U>& rng, const FastMod& modP, int tour,
+                                               const double* fitp, U w[2]) {
+    U r = UP::bc(0);
+    int t = 0;
+    for (int k = 0; k < 2; ++k) {
+      U wk = UP::bc(0);
+      V fk = DP::bc(0);
+      for (int j = 0; j < tour; ++j, ++t) {
+        if ((t & 1) == 0) r = rng.next();
+        const U c = modP.mod_lanes(r & 0xFFFFFFFFull);
+        r >>= 32;
+        const V fc = UP::gather(fitp, c);
+        if (j == 0) {
+          wk = c, fk = fc;
+        } else {
+          const M take = fc > fk;
+          wk = UP::select(take, c, wk);
+          fk = DP::select(take, fc, fk);
+        }
+      }
+      w[k] = wk;
+    }
+  }
+
+  /// The child y of parents w[0] (x) and w[1] (the mate): blend crossover
+  /// (BLX-0.5) with the mate's sign aligned ((a, b, g) and -(a, b, g) are
+  /// the same plane) if the decision says so, else a copy of x; then a
+  /// near-normal mutation step per gene with probability p_m; reflected
+  /// into [-1, 1]; x again if y is too close to zero. Draws the three
+  /// mutation normals.
+  static MAGCAL_ALWAYS_INLINE void vary(SplitMix64<U>& rng, const double* popp, const U w[2],
+                                        U dec, U ub, U cthr, U mthr, double sig, V y[3]) {
+    const U one_bits = UP::bc(0x3FF0000000000000ull);
+    V x[3], m0[3];
+    for (int d = 0; d < 3; ++d) {
+      x[d] = UP::gather(popp + d, w[0], 3);
+      m0[d] = UP::gather(popp + d, w[1], 3);
+    }
+    const V dot = m0[0] * x[0] + m0[1] * x[1] + m0[2] * x[2];
+    const V sgn = UP::as_double((UP::bits(dot) & 0x8000000000000000ull) | one_bits);  // copysign(1, dot)
+    const M cross = (dec & 0xFFFFull) < cthr;
+    for (int d = 0; d < 3; ++d) {
+      const V md = sgn * m0[d];
+      const V lo = DP::select(md < x[d], md, x[d]), hi = DP::select(x[d] < md, md, x[d]);
+      // 21-bit uniform: the field placed at the top of a [1, 2) mantissa.
+      const V u = UP::as_double((((ub >> (21 * d)) & 0x1FFFFFull) << 31) | one_bits) - 1.0;
+      const V blx = (lo - 0.5 * (hi - lo)) + 2.0 * (hi - lo) * u;
+      const M mut = ((dec >> (16 * (d + 1))) & 0xFFFFull) < mthr;
+      const V step = sig * irwin_hall4<kL>(rng.next());
+      y[d] = clamp_gene<kL>(DP::select(cross, blx, x[d]) + DP::select(mut, step, DP::bc(0.0)));
+    }
+    const M tiny = y[0] * y[0] + y[1] * y[1] + y[2] * y[2] < 1e-12;
+    for (int d = 0; d < 3; ++d) y[d] = DP::select(tiny, x[d], y[d]);
+  }
+
+  FastMod modP_;
+  int tour_;
+  std::uint32_t cross_thr_;
+  std::uint64_t seg_step_;  ///< SplitMix64 state advance from one child's segment to the next
+  U lane_offset_;           ///< seg_step_ times the lane index
+};
+
+/// Simulated-annealing screening (Eq. 24) of slots [begin, end): the child
+/// replaces its first parent if it is fitter, else if u < exp((S(y) - S(x))
+/// / T). exp is evaluated only when the bounds 1 + d <= exp(d) <= 1 / (1 - d)
+/// (d <= 0) do not decide. Reads only the old population; writes only
+/// slots [begin, end) of the children.
+inline void metropolis_screen(int begin, int end, double dscale, GaBuffers& b) {
+  for (int i = begin; i < end; ++i) {
+    const std::size_t si = static_cast<std::size_t>(i);
+    const std::size_t sp = static_cast<std::size_t>(b.parent[si]);
+    const double sy = b.cfit[si], sx = b.fit[sp];
+    // A fitter child gives d >= 0, so u < 1 + d accepts it too; the
+    // comparison sy >= sx only adds equal infinities. Branch-free but
+    // for the rare case that needs exp.
+    const double d = (sy - sx) * dscale, u = b.uacc[si];
+    bool accept = (sy >= sx) | (u < 1.0 + d);
+    if (!accept & !(u * (1.0 - d) >= 1.0)) accept = u < std::exp(d);
+    const Eigen::Vector3d& src = accept ? b.child[si] : b.pop[sp];
+    b.child[si] = src;
+    b.cfit[si] = accept ? sy : sx;
+  }
+}
+
+/// Elitism: the best individual so far, which survives in slot 0.
+struct Elite {
+  Eigen::Vector3d genes;
+  double fitness;
+
+  /// The best of generation 0.
+  explicit Elite(const GaBuffers& b) {
+    const std::size_t best = argmax(b.fit);
+    genes = b.pop[best];
+    fitness = b.fit[best];
+  }
+  /// The new population's best becomes the best so far if it beats it;
+  /// otherwise the best so far is written into slot 0.
+  void keep(GaBuffers& b) {
+    const std::size_t best = argmax(b.fit);
+    if (b.fit[best] > fitness) {
+      fitness = b.fit[best];
+      genes = b.pop[best];
+    } else {
+      b.pop[0] = genes;
+      b.fit[0] = fitness;
+    }
+  }
+
+ private:
+  static std::size_t argmax(const std::vector<double>& f) {
+    return static_cast<std::size_t>(std::max_element(f.begin(), f.end()) - f.begin());
+  }
+};
 
 }  // namespace detail
 
@@ -141,221 +404,30 @@ template <class Fitness, class Backend>
 Result<GaResult> run_ga(const Fitness& fitness, const GaSettings& set, const Backend& backend) {
   if (const Error e = set.validate()) return e;
   const int P = set.population;
-  const int G = set.generations;
-  std::vector<Eigen::Vector3d> pop(static_cast<std::size_t>(P)), child(static_cast<std::size_t>(P));
-  std::vector<double> fit(static_cast<std::size_t>(P)), cfit(static_cast<std::size_t>(P));
-  std::vector<int> parent(static_cast<std::size_t>(P));
-  std::vector<double> uacc(static_cast<std::size_t>(P));
+  detail::GaBuffers buf(P);
   GaResult res;
-  res.history.reserve(static_cast<std::size_t>(G));
-
-  // Generation 0: uniform in the gene box, away from the zero vector.
-  backend.for_range(P, [&](int begin, int end) {
-    for (int i = begin; i < end; ++i) {
-      detail::Rng rng(set.seed, 0xA11CEull, static_cast<std::uint64_t>(i));
-      Eigen::Vector3d g;
-      do {
-        g = Eigen::Vector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
-      } while (g.squaredNorm() < 1e-2);
-      pop[static_cast<std::size_t>(i)] = g;
-    }
-    detail::evaluate_range(fitness, pop.data(), fit.data(), begin, end);
-  });
+  res.history.reserve(static_cast<std::size_t>(set.generations));
+  detail::initial_population(fitness, set, backend, buf);
   res.evaluations += P;
-
-  // Metropolis normalisation: fitness differences are measured in units of
-  // the median |S| of generation 0, so T does not depend on the units of the
-  // data or on the scale of the fitness.
-  {
-    std::vector<double> valid;
-    valid.reserve(static_cast<std::size_t>(P));
-    for (double f : fit)
-      if (std::isfinite(f) && f > 0) valid.push_back(f);
-    res.fitness_scale = detail::median_abs(valid);
-  }
-  const double inv_scale = 1.0 / res.fitness_scale;
-
-  int best = static_cast<int>(std::max_element(fit.begin(), fit.end()) - fit.begin());
-  Eigen::Vector3d best_genes = pop[static_cast<std::size_t>(best)];
-  double best_fit = fit[static_cast<std::size_t>(best)];
-  const double cool =
-      G > 1 ? std::pow(set.final_temperature_ratio, 1.0 / static_cast<double>(G - 1)) : 1.0;
-  const double sig_decay =
-      G > 1 ? std::pow(set.mutation_sigma_final / set.mutation_sigma, 1.0 / (G - 1)) : 1.0;
-
-  const detail::FastMod modP(static_cast<std::uint32_t>(P));
-  // Per-child randomness (docs/ga.md, "Determinism"): child i of generation
-  // g reads its own segment of one SplitMix64 sequence, `tournament` + 6
-  // draws long: t draws of two 32-bit candidate indices each, one
-  // of four 16-bit decisions (crossover, mutation of each gene), one of
-  // three 21-bit BLX uniforms, three mutation normals and one Metropolis
-  // uniform. Every draw is made whether it is used or not, so the child's
-  // operators are branch-free selects.
-  const std::uint64_t stride = static_cast<std::uint64_t>(set.tournament + 6);
-  // Probabilities as thresholds on 16-bit uniforms (p rounded to 2^-16).
-  auto threshold16 = [](double p) {
-    return static_cast<std::uint32_t>(std::llround(p * 65536.0));
-  };
-  const std::uint32_t cross_thr = threshold16(set.crossover);
-  const std::uint64_t seed_key = detail::mix64(set.seed ^ 0x6A09E667F3BCC909ull);
-
-  // The children of slots [begin, end), kL slots at a time across SIMD
-  // lanes (structure of arrays: lane l is slot i0 + l). Every slot goes
-  // through the same vector code, tail lanes included (their results are
-  // dropped), so a child does not depend on the range it is built in, and
-  // the integer work (SplitMix64, FastMod) is exact: the draws are those of
-  // Rng::segment, next() and below() in the order given above.
-  constexpr int kL = detail::simd_lanes<double>();
-  using UP = detail::UPack<kL>;
-  using DP = detail::Pack<double, kL>;
-  using U = typename UP::U;
-  using V = typename UP::V;
-  using M = typename UP::M;
-  const std::uint64_t seg_step = stride * 0x9E3779B97F4A7C15ull;
-  const U lane_offset = UP::iota() * seg_step;
-  auto make_children = [&](int begin, int end, std::uint64_t base, std::uint32_t mthr,
-                           double sig) {
-    const double* const fitp = fit.data();  // the previous generation (swapped each one)
-    const double* const popp = pop.data()->data();
-    const U cthr = UP::bc(cross_thr), mthrv = UP::bc(mthr);
-    const U one_bits = UP::bc(0x3FF0000000000000ull);
-    const int tour = set.tournament;
-    for (int i0 = begin; i0 < end; i0 += kL) {
-      U state = UP::bc(base + static_cast<std::uint64_t>(i0) * seg_step) + lane_offset;
-      auto draw = [&state]() {
-        state += 0x9E3779B97F4A7C15ull;
-        U z = state;
-        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-        z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-        return z ^ (z >> 31);
-      };
-      // Tournaments: candidates 0 .. t-1 for the first parent, t .. 2t-1
-      // for the second, two per draw (low half first). Ties keep the
-      // earlier candidate.
-      U w[2];
-      {
-        U r = UP::bc(0);
-        int t = 0;
-        for (int k = 0; k < 2; ++k) {
-          U wk = UP::bc(0);
-          V fk = DP::bc(0);
-          for (int j = 0; j < tour; ++j, ++t) {
-            if ((t & 1) == 0) r = draw();
-            const U c = modP.mod_lanes(r & 0xFFFFFFFFull);
-            r >>= 32;
-            const V fc = UP::gather(fitp, c);
-            if (j == 0) {
-              wk = c, fk = fc;
-            } else {
-              const M take = fc > fk;
-              wk = UP::select(take, c, wk);
-              fk = DP::select(take, fc, fk);
-            }
-          }
-          w[k] = wk;
-        }
-      }
-      const U dec = draw();
-      const U ub = draw();
-      V x[3], m0[3];
-      for (int d = 0; d < 3; ++d) {
-        x[d] = UP::gather(popp + d, w[0], 3);
-        m0[d] = UP::gather(popp + d, w[1], 3);
-      }
-      // Blend crossover (BLX-0.5) with the mate's sign aligned: (a, b, g)
-      // and -(a, b, g) are the same plane. Branch-free selects (the
-      // decisions are random).
-      const V dot = m0[0] * x[0] + m0[1] * x[1] + m0[2] * x[2];
-      const V sgn = UP::as_double((UP::bits(dot) & 0x8000000000000000ull) | one_bits);  // copysign(1, dot)
-      const M cross = (dec & 0xFFFFull) < cthr;
-      V y[3];
-      for (int d = 0; d < 3; ++d) {
-        const V md = sgn * m0[d];
-        const V lo = DP::select(md < x[d], md, x[d]), hi = DP::select(x[d] < md, md, x[d]);
-        // 21-bit uniform: the field placed at the top of a [1, 2) mantissa.
-        const V u = UP::as_double((((ub >> (21 * d)) & 0x1FFFFFull) << 31) | one_bits) - 1.0;
-        const V blx = (lo - 0.5 * (hi - lo)) + 2.0 * (hi - lo) * u;
-        // Mutation: a near-normal step with probability pm per gene: the
-        // Irwin-Hall sum of the draw's four 16-bit fields (Rng::normal_from),
-        // two fields per 32-bit half at a time.
-        const M mut = ((dec >> (16 * (d + 1))) & 0xFFFFull) < mthrv;
-        const U rn = draw();
-        const U pair = (rn & 0x0000FFFF0000FFFFull) + ((rn >> 16) & 0x0000FFFF0000FFFFull);
-        const U sum = (pair & 0xFFFFFFFFull) + (pair >> 32);  // < 2^18
-        // sum as a double: exact through the mantissa of 2^52.
-        const V sd = UP::as_double(sum | 0x4330000000000000ull) - 0x1.0p52;
-        const V step = sig * ((sd - 4 * 32767.5) * (1.7320508075688772 / 65536.0));
-        y[d] = detail::clamp_gene<kL>(DP::select(cross, blx, x[d]) +
-                                      DP::select(mut, step, DP::bc(0.0)));
-      }
-      const M tiny = y[0] * y[0] + y[1] * y[1] + y[2] * y[2] < 1e-12;
-      for (int d = 0; d < 3; ++d) y[d] = DP::select(tiny, x[d], y[d]);
-      // Metropolis uniform, 53 bits (Rng::uniform): the high 52 through a
-      // [1, 2) mantissa, the lowest as 0 or 2^-53 (both steps exact).
-      const U ru = draw();
-      const V ua = (UP::as_double((ru >> 12) | one_bits) - 1.0) +
-                   UP::as_double((0 - ((ru >> 11) & 1ull)) & 0x3CA0000000000000ull);
-      const int g = end - i0 < kL ? end - i0 : kL;
-      for (int l = 0; l < g; ++l) {
-        const std::size_t si = static_cast<std::size_t>(i0 + l);
-        child[si] = Eigen::Vector3d(DP::get(y[0], l), DP::get(y[1], l), DP::get(y[2], l));
-        parent[si] = static_cast<int>(UP::get(w[0], l));
-        uacc[si] = DP::get(ua, l);
-      }
-    }
-  };
-
-  for (int gen = 0; gen < G; ++gen) {
-    const double frac = G > 1 ? static_cast<double>(gen) / (G - 1) : 0.0;
-    const double T = set.temperature * std::pow(cool, gen);
-    const double pm = set.mutation * (1.0 - (1.0 - set.final_mutation_ratio) * frac);
-    const double sigma = set.mutation_sigma * std::pow(sig_decay, gen);
-    const std::uint32_t mut_thr = threshold16(pm);
-    const double dscale = inv_scale / T;
-    const std::uint64_t base =
-        detail::mix64(seed_key ^ (static_cast<std::uint64_t>(gen + 1) * 0xD1B54A32D192ED03ull));
-
-    // Selection, crossover, mutation, evaluation: one stream per slot.
+  res.fitness_scale = detail::fitness_scale(buf.fit);
+  detail::Elite best(buf);
+  const detail::GaSchedule schedule(set, 1.0 / res.fitness_scale);
+  const detail::ChildBuilder children(set);
+  for (int gen = 0; gen < set.generations; ++gen) {
+    const detail::GaGeneration g = schedule.at(gen);
+    // Each range builds, evaluates and screens its own slots.
     backend.for_range(P, [&](int begin, int end) {
-      make_children(begin, end, base, mut_thr, sigma);
-      detail::evaluate_range(fitness, child.data(), cfit.data(), begin, end);
-      // Simulated-annealing screening (Eq. 24): the child replaces its
-      // parent if it is fitter, else if u < exp((S(y) - S(x)) / T). exp is
-      // evaluated only when the bounds 1 + d <= exp(d) <= 1 / (1 - d)
-      // (d <= 0) do not decide. Reads only the old population; writes only
-      // slots [begin, end).
-      for (int i = begin; i < end; ++i) {
-        const std::size_t si = static_cast<std::size_t>(i);
-        const std::size_t sp = static_cast<std::size_t>(parent[si]);
-        const double sy = cfit[si], sx = fit[sp];
-        // A fitter child gives d >= 0, so u < 1 + d accepts it too; the
-        // comparison sy >= sx only adds equal infinities. Branch-free but
-        // for the rare case that needs exp.
-        const double d = (sy - sx) * dscale, u = uacc[si];
-        bool accept = (sy >= sx) | (u < 1.0 + d);
-        if (!accept & !(u * (1.0 - d) >= 1.0)) accept = u < std::exp(d);
-        const Eigen::Vector3d& src = accept ? child[si] : pop[sp];
-        child[si] = src;
-        cfit[si] = accept ? sy : sx;
-      }
+      children.build(begin, end, g, buf);
+      detail::evaluate_range(fitness, buf.child.data(), buf.cfit.data(), begin, end);
+      detail::metropolis_screen(begin, end, g.dscale, buf);
     });
     res.evaluations += P;
-    pop.swap(child);
-    fit.swap(cfit);
-
-    // Elitism: the best individual so far survives in slot 0.
-    best = static_cast<int>(std::max_element(fit.begin(), fit.end()) - fit.begin());
-    if (fit[static_cast<std::size_t>(best)] > best_fit) {
-      best_fit = fit[static_cast<std::size_t>(best)];
-      best_genes = pop[static_cast<std::size_t>(best)];
-    } else {
-      pop[0] = best_genes;
-      fit[0] = best_fit;
-    }
-    res.history.push_back(best_fit);
+    buf.next_generation();
+    best.keep(buf);
+    res.history.push_back(best.fitness);  // best fitness so far (Fig. 4)
   }
-  res.genes = best_genes;
-  res.fitness = best_fit;
+  res.genes = best.genes;
+  res.fitness = best.fitness;
   return res;
 }
 

@@ -15,15 +15,14 @@ enum class Branch : int { x = 0, y = 1, z = 2 };
 
 /// A plane a x + b y + g z + z0 = 1 (Eq. 18). Only the normal (a, b, g)
 /// enters A, B, C (Eq. 10): the offset z0 shifts the section but not the
-/// constraint, so it is kept only for completeness.
+/// constraint, so the plane is its normal alone.
 template <class Scalar>
 struct Plane {
   Vector3<Scalar> normal = Vector3<Scalar>(0, 0, 1);  ///< (a, b, g) of Eq. 18
-  Scalar offset = Scalar(0);                          ///< z of Eq. 18
 
   Plane() = default;
-  Plane(Scalar a, Scalar b, Scalar g, Scalar z0 = Scalar(0)) : normal(a, b, g), offset(z0) {}
-  explicit Plane(const Vector3<Scalar>& n, Scalar z0 = Scalar(0)) : normal(n), offset(z0) {}
+  Plane(Scalar a, Scalar b, Scalar g) : normal(a, b, g) {}
+  explicit Plane(const Vector3<Scalar>& n) : normal(n) {}
 
   /// Eq. 20: L_m = max{|a|, |b|, |g|}; ties go to the later axis (z over y over x),
   /// so the paper's own Eq. 19 (z eliminated) is taken whenever it is allowed.
