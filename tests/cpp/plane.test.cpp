@@ -11,27 +11,29 @@ using Vec10 = magcal::Vector10<double>;
 
 namespace {
 
-/// The point of `plane` with free coordinates (u, v) (plane.hpp's order:
-/// x-branch (y, z), y-branch (x, z), z-branch (x, y)); the eliminated one
-/// solves a x + b y + g z = 1 directly (z0 = 0: the offset does not enter
-/// the constraint).
-Eigen::Vector3d point_on(const Plane<double>& plane, double u, double v) {
+/// The point of the plane a x + b y + g z + z0 = 1 (Eq. 18; (a, b, g) the
+/// normal of `plane`, whose branch is taken) with free coordinates (u, v)
+/// (plane.hpp's order: x-branch (y, z), y-branch (x, z), z-branch (x, y));
+/// the eliminated one solves the plane's equation directly. The offset z0
+/// is not part of Plane: it does not enter the constraint, which the tests
+/// below check by substituting with one.
+Eigen::Vector3d point_on(const Plane<double>& plane, double z0, double u, double v) {
   const int e = static_cast<int>(plane.branch());
   const int iu = e == 0 ? 1 : 0, iv = e == 2 ? 1 : 2;
   Eigen::Vector3d x = Eigen::Vector3d::Zero();
   x[iu] = u;
   x[iv] = v;
   const Eigen::Vector3d& n = plane.normal;
-  x[e] = (1 - n[iu] * u - n[iv] * v) / n[e];
+  x[e] = (1 - z0 - n[iu] * u - n[iv] * v) / n[e];
   return x;
 }
 
 /// The second-order part (A, B, C) of f(u, v) = k . m(x(u, v)) on the plane,
 /// by central finite differences (exact for a quadratic up to rounding).
-Eigen::Vector3d conic_by_substitution(const Vec10& k, const Plane<double>& plane, double u,
-                                      double v, double h = 0.5) {
+Eigen::Vector3d conic_by_substitution(const Vec10& k, const Plane<double>& plane, double z0,
+                                      double u, double v, double h = 0.5) {
   auto f = [&](double uu, double vv) {
-    return k.dot(magcal::design_vector<double>(point_on(plane, uu, vv)));
+    return k.dot(magcal::design_vector<double>(point_on(plane, z0, uu, vv)));
   };
   const double A = (f(u + h, v) - 2 * f(u, v) + f(u - h, v)) / (2 * h * h);
   const double B = (f(u, v + h) - 2 * f(u, v) + f(u, v - h)) / (2 * h * h);
@@ -84,18 +86,19 @@ TEST_CASE("section_map gives the conic of the quadric on the plane, by substitut
   int seen[3] = {0, 0, 0};
   for (int t = 0; t < 90; ++t) {
     const int axis = t % 3;
-    const Plane<double> plane(magcal_test::normal_on_branch(rng, axis), u(rng));
+    const Plane<double> plane(magcal_test::normal_on_branch(rng, axis));
+    const double z0 = u(rng);
     REQUIRE(static_cast<int>(plane.branch()) == axis);
     ++seen[axis];
     const Vec10 k = random_k(rng);
     const Eigen::Vector3d abc = magcal::section_map(plane) * k.head<6>();
     const double u0 = u(rng), v0 = u(rng);
-    const Eigen::Vector3d fd = conic_by_substitution(k, plane, u0, v0);
+    const Eigen::Vector3d fd = conic_by_substitution(k, plane, z0, u0, v0);
     CHECK((abc - fd).norm() < 1e-9 * (1 + abc.norm()));
     // The rest of f is affine in (u, v): f - (A u^2 + B v^2 + C u v) has
     // vanishing second differences everywhere, checked at a second point.
     auto f = [&](double uu, double vv) {
-      return k.dot(magcal::design_vector<double>(point_on(plane, uu, vv))) -
+      return k.dot(magcal::design_vector<double>(point_on(plane, z0, uu, vv))) -
              (abc[0] * uu * uu + abc[1] * vv * vv + abc[2] * uu * vv);
     };
     const double uu = u(rng), vv = u(rng);
@@ -140,9 +143,10 @@ TEST_CASE("k^T M k = 4AB - C^2, M has rank 3, and 4AB - C^2 = 4 n^T adj(H) n", "
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(-2.0, 2.0);
   for (int t = 0; t < 60; ++t) {
-    const Plane<double> plane(magcal_test::normal_on_branch(rng, t % 3), u(rng));
+    const Plane<double> plane(magcal_test::normal_on_branch(rng, t % 3));
+    const double z0 = u(rng);
     const Vec10 k = random_k(rng);
-    const Eigen::Vector3d abc = conic_by_substitution(k, plane, u(rng), u(rng));
+    const Eigen::Vector3d abc = conic_by_substitution(k, plane, z0, u(rng), u(rng));
     const double disc = 4 * abc[0] * abc[1] - abc[2] * abc[2];
     const magcal::Matrix10<double> M = magcal::constraint_matrix(plane);
     CHECK(std::abs(k.dot(M * k) - disc) < 1e-9 * (1 + std::abs(disc)));
