@@ -83,7 +83,7 @@ endif()
 # magcal's own tests, fuzz replay and Python extension, which link them
 # instead of instantiating the fits themselves.
 set(MAGCAL_INSTANCES_OPENMP OFF)
-if(MAGCAL_BUILD_INSTANCES)
+if(MAGCAL_BUILD_INSTANCES OR MAGCAL_BUILD_TESTS OR MAGCAL_BUILD_PYTHON)
   include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/magcal_instances.cmake)
 endif()
 if(MAGCAL_BUILD_INSTANCES)

@@ -440,8 +440,8 @@ def methods(de_maxiter: int, de_popsize: int, seed: int) -> List[Method]:
         return cal, {"evaluations": float(nfev), "diagonal": float(np.max(np.abs(best)) < 0.58)}
 
     return [
-        Method("magcal ga (paper preset)", "magcal", mc("ga", preset="paper")),
-        Method("magcal ga (fast preset)", "magcal", mc("ga", preset="fast")),
+        Method("magcal ga (paper preset)", "magcal", mc("ga", ga=magcal.GaSettings.paper())),
+        Method("magcal ga (fast preset)", "magcal", mc("ga", ga=magcal.GaSettings.fast())),
         Method("magcal plane (z)", "magcal", mc("plane")),
         Method("magcal li-griffiths", "magcal", mc("li-griffiths")),
         Method("magcal auto", "magcal", mc("auto")),

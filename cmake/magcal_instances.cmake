@@ -49,12 +49,16 @@ foreach(_unit IN LISTS _magcal_units)
   list(GET _parts 1 _matrix)
   set(_obj magcal_instances_${_scalar}_${_matrix})
   add_library(${_obj} OBJECT ${PROJECT_SOURCE_DIR}/src/instances.cpp)
-  set_target_properties(${_obj} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  # Hidden: a shared library that links the instances (the Python module)
+  # does not re-export them.
+  set_target_properties(${_obj} PROPERTIES POSITION_INDEPENDENT_CODE ON CXX_VISIBILITY_PRESET hidden
+                                           VISIBILITY_INLINES_HIDDEN ON)
   target_compile_definitions(${_obj} PRIVATE MAGCAL_INSTANCE_S=${_scalar}
                                              MAGCAL_INSTANCE_M=${_matrix})
   target_link_libraries(${_obj} PRIVATE magcal)
-  if(TARGET magcal_dev)
-    # magcal's own builds: its warnings, sanitizers and OpenMP.
+  if(TARGET magcal_dev AND MAGCAL_BUILD_TESTS)
+    # magcal's test builds: its warnings as errors, sanitizers and OpenMP
+    # (not for pip install, where a new compiler's warning must not fail).
     target_link_libraries(${_obj} PRIVATE magcal_dev)
   elseif(MAGCAL_INSTANCES_OPENMP)
     target_link_libraries(${_obj} PRIVATE OpenMP::OpenMP_CXX)

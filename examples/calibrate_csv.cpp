@@ -1,19 +1,81 @@
-// Calibrates a magnetometer log (CSV of mx,my,mz) with the paper's method:
-// the GA searches the intersecting plane, then the plane-constrained
-// ellipsoid fit gives G and b.  Usage: magcal_calibrate FILE.csv [field]
+// Calibrates a magnetometer log (CSV of mx,my,mz) with any method of
+// fit_method (default: the paper's GA), prints the calibration and the
+// verdict of its diagnostics.
+//   magcal_calibrate FILE.csv [--method NAME] [--field F] [--exact]
+// --exact prints b, G and the verdict with every digit (%.17g), for the test
+// that C++ and Python give the same calibration (tests/python).
 #include <magcal/magcal.hpp>
 
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
-#include <iostream>
+#include <cstring>
+#include <string>
 
 #include "csv.hpp"
 
+namespace {
+
+int usage(const char* argv0) {
+  std::fprintf(stderr, "usage: %s FILE.csv [--method NAME] [--field F] [--exact]\n", argv0);
+  return 2;
+}
+
+void print_exact(const magcal::MethodFit<double>& fit) {
+  const auto& c = fit.calibration;
+  std::printf("b %.17g %.17g %.17g\n", c.b[0], c.b[1], c.b[2]);
+  for (int r = 0; r < 3; ++r) std::printf("G %.17g %.17g %.17g\n", c.G(r, 0), c.G(r, 1), c.G(r, 2));
+  if (fit.diagnostics) {
+    std::printf("verdict %s\n", magcal::name_of(fit.diagnostics->verdict));
+    std::printf("warns %d\n", fit.diagnostics->warns() ? 1 : 0);
+  }
+}
+
+void print_report(const Eigen::MatrixXd& X, const magcal::MethodFit<double>& fit, double ms) {
+  // Spread of the raw norm about its mean, for comparison.
+  const Eigen::VectorXd raw = X.rowwise().norm();
+  const double raw_spread = std::sqrt((raw.array() - raw.mean()).square().mean()) / raw.mean();
+  const auto& c = fit.calibration;
+  std::printf("method         %s\n", magcal::name_of(fit.method));
+  std::printf("samples        %lld\n", static_cast<long long>(fit.n_samples));
+  if (fit.method == magcal::Method::ga || fit.method == magcal::Method::plane) {
+    std::printf("plane (a,b,g)  %.6f %.6f %.6f\n", fit.plane.normal[0], fit.plane.normal[1],
+                fit.plane.normal[2]);
+    std::printf("lambda         %.6g (input units^4)\n", fit.lambda);
+  }
+  std::printf("b              %.6f %.6f %.6f\n", c.b[0], c.b[1], c.b[2]);
+  for (int r = 0; r < 3; ++r)
+    std::printf("%s %.6g %.6g %.6g\n", r == 0 ? "G             " : "              ", c.G(r, 0),
+                c.G(r, 1), c.G(r, 2));
+  std::printf("norm spread    raw %.4f -> calibrated %.4f (std/mean)\n", raw_spread,
+              fit.norm.spread());
+  if (!fit.ga.history.empty())
+    std::printf("GA             %d generations, %lld evaluations\n",
+                static_cast<int>(fit.ga.history.size()),
+                static_cast<long long>(fit.ga.evaluations));
+  if (fit.diagnostics)
+    std::printf("verdict        %s: %s\n", magcal::name_of(fit.diagnostics->verdict),
+                fit.diagnostics->reason);
+  std::printf("time           %.1f ms\n", ms);
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
-  if (argc < 2) {
-    std::fprintf(stderr, "usage: %s FILE.csv [field]\n", argv[0]);
-    return 2;
+  if (argc < 2) return usage(argv[0]);
+  std::string method = "ga";
+  magcal::MethodSettings set;
+  bool exact = false;
+  for (int i = 2; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--method") && i + 1 < argc) {
+      method = argv[++i];
+    } else if (!std::strcmp(argv[i], "--field") && i + 1 < argc) {
+      set.fit.field = std::atof(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--exact")) {
+      exact = true;
+    } else {
+      return usage(argv[0]);
+    }
   }
   Eigen::MatrixXd X;
   std::string err;
@@ -21,33 +83,18 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "magcal: %s\n", err.c_str());
     return 1;
   }
-  magcal::FitSettings opt;
-  if (argc > 2) opt.field = std::atof(argv[2]);
   const auto t0 = std::chrono::steady_clock::now();
-  const auto fit = magcal::fit_ga<double>(X, magcal::GaSettings::paper(), opt);
+  const auto fit = magcal::fit_method<double>(X, method.c_str(), set);
   const double ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   if (!fit) {
     std::fprintf(stderr, "magcal: %s\n", fit.message().c_str());
     return 1;
   }
-  // Spread of the raw norm about its mean, for comparison.
-  const Eigen::VectorXd raw = X.rowwise().norm();
-  const double raw_spread =
-      std::sqrt((raw.array() - raw.mean()).square().mean()) / raw.mean();
-  const auto& c = fit->calibration;
-  std::printf("samples        %lld\n", static_cast<long long>(fit->n_samples));
-  std::printf("plane (a,b,g)  %.6f %.6f %.6f\n", fit->plane.normal[0], fit->plane.normal[1],
-              fit->plane.normal[2]);
-  std::printf("lambda         %.6g (input units^4)\n", fit->lambda);
-  std::printf("b              %.6f %.6f %.6f\n", c.b[0], c.b[1], c.b[2]);
-  std::printf("G              %.6g %.6g %.6g\n", c.G(0, 0), c.G(0, 1), c.G(0, 2));
-  std::printf("               %.6g %.6g %.6g\n", c.G(1, 0), c.G(1, 1), c.G(1, 2));
-  std::printf("               %.6g %.6g %.6g\n", c.G(2, 0), c.G(2, 1), c.G(2, 2));
-  std::printf("norm spread    raw %.4f -> calibrated %.4f (std/mean)\n", raw_spread,
-              fit->norm.spread());
-  std::printf("GA             %d x %d, %lld evaluations, %.1f ms\n",
-              static_cast<int>(fit->ga.history.size()), magcal::GaSettings::paper().population,
-              static_cast<long long>(fit->ga.evaluations), ms);
-  return fit->norm.spread() < raw_spread ? 0 : 1;
+  if (exact) {
+    print_exact(fit.value());
+    return 0;
+  }
+  print_report(X, fit.value(), ms);
+  return fit->diagnostics && fit->diagnostics->warns() ? 3 : 0;
 }

@@ -17,12 +17,10 @@ endif()
 find_package(pybind11 2.12 CONFIG REQUIRED HINTS ${_magcal_pybind11_dir})
 
 python_add_library(_core MODULE WITH_SOABI
-  # The C++ core's templates, instantiated once per Scalar; by far the
-  # longest compiles, listed first so that a parallel build starts them first.
+  # The plane kernel for plane_lambda, compiled once per Scalar (the fits
+  # come compiled from magcal_instances, linked below).
   src/kernels_double.cpp
   src/kernels_float.cpp
-  src/kernels_methods_double.cpp
-  src/kernels_methods_float.cpp
   # The bindings, one file per concept.
   src/module.cpp
   src/common.cpp
@@ -32,7 +30,9 @@ python_add_library(_core MODULE WITH_SOABI
   src/plane.cpp
   src/calibration.cpp
   src/heading.cpp)
-target_link_libraries(_core PRIVATE magcal::magcal pybind11::headers)
+# The fits, compiled once for the strided views the binding passes
+# (magcal::instances, group "map": MAGCAL_INSTANCE_SAMPLES=map in pyproject.toml).
+target_link_libraries(_core PRIVATE magcal::magcal magcal_instances pybind11::headers)
 set_target_properties(_core PROPERTIES
   CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON)

@@ -86,15 +86,22 @@
                                                     const Calibration<S>&);                      \
   EXT template Result<Calibration2D<S>> fit_reduced_2d<S, M>(const Eigen::MatrixBase<M>&, S);
 
-// The pipeline and its judge (signatures in flux during 0.2 work).
+// The pipeline and its judge.
 #define MAGCAL_INSTANCES_SAMPLES_PIPELINE(EXT, S, M)                                             \
+  EXT template Result<RefineResult<S>> evaluate_refinement<S, M>(                                \
+      const Eigen::MatrixBase<M>&, const Calibration<S>&, const RefineSettings&);                \
+  EXT template Diagnostics<S> diagnose<S, M>(const Eigen::MatrixBase<M>&, const Calibration<S>&, \
+                                             const DiagnoseInputs<S>&,                           \
+                                             const DiagnosticsSettings&);                        \
+  EXT template Diagnostics<S> diagnose<S, M>(const Eigen::MatrixBase<M>&, const AutoFit<S>&,     \
+                                             const DiagnosticsSettings&);                        \
   EXT template Result<AutoFit<S>> run_auto<S, M>(const Eigen::MatrixBase<M>&,                    \
                                                  const AutoSettings&);                           \
   EXT template Result<FitReport<S>> fit_auto<S, M>(const Eigen::MatrixBase<M>&,                  \
                                                    const FitSettings&);                          \
-  EXT template Result<FitReport<S>> fit_method<S, M>(const Eigen::MatrixBase<M>&, Method,        \
+  EXT template Result<MethodFit<S>> fit_method<S, M>(const Eigen::MatrixBase<M>&, Method,        \
                                                      const MethodSettings&);                     \
-  EXT template Result<FitReport<S>> fit_method<S, M>(const Eigen::MatrixBase<M>&, const char*,   \
+  EXT template Result<MethodFit<S>> fit_method<S, M>(const Eigen::MatrixBase<M>&, const char*,   \
                                                      const MethodSettings&);
 
 #define MAGCAL_INSTANCES_SAMPLES(EXT, S, M)   \

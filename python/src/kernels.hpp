@@ -11,9 +11,10 @@ namespace magcal_py {
 
 /// Rows of an (N, 3) NumPy array seen in place: any storage order, any
 /// positive strides that are whole elements (e.g. X[::2], Fortran order).
+/// magcal::SampleMap, the sample type of the "map" group of the compiled
+/// instances (magcal::instances), which this module links.
 template <class T>
-using RowsMap = Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, 3, Eigen::RowMajor>,
-                           Eigen::Unaligned, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>>;
+using RowsMap = magcal::SampleMap<T>;
 
 /// lambda of Eq. 21 in input units for each row of `normals` into out[i]
 /// (NaN for a plane without a solution); an error when the samples cannot
