@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <limits>
 
 /// Precondition check that works with -fno-exceptions: prints and aborts.
@@ -66,5 +67,47 @@ constexpr std::ptrdiff_t kMinSamples = 10;
 /// eps * |x| / spread, that the fits accept (ErrorCode::numerical_range
 /// beyond it: float with a hard-iron offset of more than ~1e5 spreads).
 constexpr double kMaxQuantisation = 1e-2;
+
+/// One entry of an enum's name table (EnumNames).
+template <class E>
+struct EnumName {
+  E value;
+  const char* name;
+};
+
+/// The names of an enum used as a string: specialised next to each enum as
+///   template <> struct EnumNames<E> {
+///     static constexpr EnumName<E> table[] = {{E::a, "a"}, ...};
+///   };
+/// one entry per value. Names are identifiers (lower case, words joined by
+/// '_' or '-'); the one table serves name_of and parse_enum.
+template <class E>
+struct EnumNames;
+
+/// The name of `e` in its table; "unknown" for a value outside the enum.
+template <class E>
+const char* name_of(E e) {
+  for (const EnumName<E>& n : EnumNames<E>::table)
+    if (n.value == e) return n.name;
+  return "unknown";
+}
+
+/// Parses a name of E's table; false (and `out` untouched) if unknown or null.
+template <class E>
+bool parse_enum(const char* s, E& out) {
+  if (!s) return false;
+  for (const EnumName<E>& n : EnumNames<E>::table)
+    if (std::strcmp(s, n.name) == 0) {
+      out = n.value;
+      return true;
+    }
+  return false;
+}
+
+/// Number of values in E's table.
+template <class E>
+constexpr int enum_count() {
+  return static_cast<int>(sizeof(EnumNames<E>::table) / sizeof(EnumNames<E>::table[0]));
+}
 
 }  // namespace magcal

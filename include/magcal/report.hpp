@@ -21,6 +21,12 @@ namespace magcal {
 /// Which solver of Eq. 21 to use.
 enum class PlanePath : int { fast = 0, reference = 1 };
 
+template <>
+struct EnumNames<PlanePath> {
+  static constexpr EnumName<PlanePath> table[] = {{PlanePath::fast, "fast"},
+                                                  {PlanePath::reference, "reference"}};
+};
+
 struct FitSettings {
   double field = 1.0;            ///< norm of calibrated samples (e.g. 48.5 for uT)
   PlanePath path = PlanePath::fast;

@@ -32,20 +32,22 @@ struct Error {
   constexpr explicit operator bool() const { return code != ErrorCode::ok; }
 };
 
-/// Short name of an error code ("too_few_samples", ...).
-inline const char* error_name(ErrorCode c) {
-  switch (c) {
-    case ErrorCode::ok: return "ok";
-    case ErrorCode::too_few_samples: return "too_few_samples";
-    case ErrorCode::non_finite: return "non_finite";
-    case ErrorCode::degenerate: return "degenerate";
-    case ErrorCode::no_positive_eigenvalue: return "no_positive_eigenvalue";
-    case ErrorCode::not_ellipsoid: return "not_ellipsoid";
-    case ErrorCode::invalid_argument: return "invalid_argument";
-    case ErrorCode::numerical_range: return "numerical_range";
-  }
-  return "unknown";
-}
+template <>
+struct EnumNames<ErrorCode> {
+  static constexpr EnumName<ErrorCode> table[] = {
+      {ErrorCode::ok, "ok"},
+      {ErrorCode::too_few_samples, "too_few_samples"},
+      {ErrorCode::non_finite, "non_finite"},
+      {ErrorCode::degenerate, "degenerate"},
+      {ErrorCode::no_positive_eigenvalue, "no_positive_eigenvalue"},
+      {ErrorCode::not_ellipsoid, "not_ellipsoid"},
+      {ErrorCode::invalid_argument, "invalid_argument"},
+      {ErrorCode::numerical_range, "numerical_range"},
+  };
+};
+
+/// Short name of an error code ("too_few_samples", ...): name_of.
+inline const char* error_name(ErrorCode c) { return name_of(c); }
 
 /// Writes a sentence that says what is wrong and what to do. Returns `buf`.
 inline const char* format_error(const Error& e, char* buf, std::size_t size) {

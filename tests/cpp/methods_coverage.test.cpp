@@ -25,25 +25,42 @@ using methods_test::bias_error;
 using methods_test::Coverage;
 using methods_test::make;
 
+namespace {
+
+/// auto's last stage: the verdict of its refinement (AutoSettings::diagnose).
+Diagnostics<double> auto_verdict(const Eigen::MatrixXd& X) {
+  const auto a = run_auto<double>(X);
+  REQUIRE(a.ok());
+  REQUIRE(a->diagnostics.has_value());
+  return *a->diagnostics;
+}
+
+}  // namespace
+
 TEST_CASE("diagnose: verdicts on full, cap and single-plane data", "[methods]") {
   {
     const auto c = make(Coverage::full, 1000, 0.01, 1);
-    const auto d = diagnose<double>(c.X);
+    const auto a = run_auto<double>(c.X);
+    REQUIRE(a.ok());
+    REQUIRE(a->diagnostics);
+    const auto& d = *a->diagnostics;
     INFO(d.message());
     CHECK(d.verdict == Verdict::good);
-    CHECK(d.has_calibration);
+    CHECK_FALSE(d.warns());
     CHECK(d.cells_hit == 26);
     CHECK(d.flatness > 0.6);
     CHECK(d.noise_sigma == Approx(0.01).epsilon(0.1));
     CHECK(d.heading_rms_deg < 0.2);
-    CHECK(bias_error(d.calibration, c) < 2e-3);
+    CHECK(bias_error(a->report.calibration, c) < 2e-3);
+    // The reason does not repeat the verdict.
+    CHECK(std::string(d.message()).rfind("good", 0) == std::string::npos);
   }
   {
     const auto c = make(Coverage::cap, 1000, 0.01, 1, 70);
-    const auto d = diagnose<double>(c.X);
+    const auto d = auto_verdict(c.X);
     INFO(d.message());
     CHECK(d.verdict == Verdict::poor_coverage);
-    CHECK(d.has_calibration);
+    CHECK_FALSE(d.warns());
     CHECK(d.cells_hit < 20);
     // The cap is around the sensor's +z axis: the advice names z.
     CHECK(std::abs(d.thin_axis[2]) > 0.9);
@@ -51,18 +68,21 @@ TEST_CASE("diagnose: verdicts on full, cap and single-plane data", "[methods]") 
   }
   {
     const auto c = make(Coverage::plane, 1000, 0.01, 1);
-    const auto d = diagnose<double>(c.X);
+    const auto d = auto_verdict(c.X);
     INFO(d.message());
     CHECK(d.verdict == Verdict::degenerate);
-    CHECK_FALSE(d.has_calibration);
+    CHECK(d.warns());
     CHECK(std::string(d.message()).find("only a plane") != std::string::npos);
     CHECK(std::string(d.message()).find("fit_reduced_2d") != std::string::npos);
   }
   {
-    // Exactly planar samples fail already in conditioning: still a verdict.
+    // Exactly planar samples fail already in conditioning: no fit, but a
+    // calibration of them still gets a verdict.
     auto c = make(Coverage::plane, 200, 0.0, 1);
-    const auto d = diagnose<double>(c.X);
+    CHECK(run_auto<double>(c.X).code() == ErrorCode::degenerate);
+    const auto d = diagnose<double>(c.X, methods_test::truth(c));
     CHECK(d.verdict == Verdict::degenerate);
+    CHECK(d.warns());
     CHECK(std::string(d.message()).find("plane") != std::string::npos);
   }
   {
@@ -71,18 +91,23 @@ TEST_CASE("diagnose: verdicts on full, cap and single-plane data", "[methods]") 
     auto b = make(Coverage::full, 500, 0.005, 3);
     Eigen::MatrixXd X(1000, 3);
     X << a.X, (b.X.rowwise() - b.b.transpose()) * 1.2 + Eigen::MatrixXd::Ones(500, 1) * b.b.transpose();
-    const auto d = diagnose<double>(X);
+    const auto d = auto_verdict(X);
     INFO(d.message());
     CHECK(d.verdict == Verdict::poor_fit);
+    CHECK_FALSE(d.warns());
   }
 }
 
-TEST_CASE("single-plane data never yields a 3-D calibration", "[methods]") {
+TEST_CASE("single-plane data never yields a 3-D calibration when refused", "[methods]") {
   const auto c = make(Coverage::plane, 1000, 0.01, 5);
-  CHECK(fit_auto<double>(c.X).code() == ErrorCode::degenerate);
-  for (const char* m : {"li-griffiths", "als", "sphere", "minmax", "ga-scale-free"}) {
+  AutoSettings refuse;
+  refuse.refuse_planar = true;
+  CHECK(run_auto<double>(c.X, refuse).code() == ErrorCode::degenerate);
+  for (const char* m :
+       {"li-griffiths", "als", "sphere", "minmax", "ga", "ga-scale-free", "plane", "auto"}) {
     MethodSettings opt;
     opt.ga = GaSettings::fast();
+    opt.refuse_planar = true;
     const auto r = fit_method<double>(c.X, m, opt);
     INFO(m);
     CHECK(r.code() == ErrorCode::degenerate);
@@ -90,7 +115,7 @@ TEST_CASE("single-plane data never yields a 3-D calibration", "[methods]") {
   }
   // Tilting only +-20 deg is thin but determined: not refused.
   const auto v = make(Coverage::vehicle, 1000, 0.01, 5, 0, 20);
-  CHECK(fit_auto<double>(v.X).ok());
+  CHECK(run_auto<double>(v.X, refuse).ok());
 }
 
 TEST_CASE("reduced 2-D model on single-plane data", "[methods]") {
@@ -276,6 +301,7 @@ TEST_CASE("fit_method: names, options, auto", "[methods]") {
   }
   Method m = Method::minmax;
   CHECK_FALSE(parse_method("lsq", m));
+  CHECK(kMethodCount == 8);
   const auto c = make(Coverage::full, 600, 0.01, 3);
   MethodSettings opt;
   opt.ga = GaSettings::fast();
@@ -288,6 +314,10 @@ TEST_CASE("fit_method: names, options, auto", "[methods]") {
     CHECK(r->calibration.field == 48.5);
     CHECK(r->norm_exact);
     CHECK(r->n_samples == 600);
+    CHECK(r->method == static_cast<Method>(i));
+    REQUIRE(r->diagnostics);
+    CHECK_FALSE(r->diagnostics->warns());
+    CHECK(r->automatic.has_value() == (static_cast<Method>(i) == Method::automatic));
   }
   CHECK(fit_method<double>(c.X, "nope").code() == ErrorCode::invalid_argument);
   // refine = true turns any method into its refined version.
@@ -298,16 +328,21 @@ TEST_CASE("fit_method: names, options, auto", "[methods]") {
   REQUIRE(au.ok());
   CHECK((mm->calibration.b - au->calibration.b).norm() < 1e-6 * 48.5);
   // auto, diagnose and the dispatch in float.
-  CHECK(diagnose<float>(c.X).verdict == Verdict::good);
+  const auto auf = run_auto<float>(c.X);
+  REQUIRE(auf.ok());
+  REQUIRE(auf->diagnostics);
+  CHECK(auf->diagnostics->verdict == Verdict::good);
   CHECK(fit_method<float>(c.X, "li-griffiths").ok());
   const auto af = fit_auto<float>(c.X);
   REQUIRE(af.ok());
   CHECK(bias_error(af->calibration, c) < 2e-3);
   const auto run = run_auto<double>(c.X);
   REQUIRE(run.ok());
-  CHECK(run->has_refined);
-  CHECK(run->has_als);
-  CHECK(run->has_li_griffiths);
+  CHECK(run->refined.has_value());
+  CHECK(run->als.has_value());
+  CHECK(run->li_griffiths.has_value());
+  CHECK(run->start_refined);
+  CHECK(run->start != AutoStart::none);
 }
 
 TEST_CASE("auto keeps the most isotropic of equivalent refinements on thin data", "[methods]") {
@@ -329,7 +364,9 @@ TEST_CASE("auto keeps the most isotropic of equivalent refinements on thin data"
     const auto m = run_auto<double>(c.X, smallest);
     REQUIRE(a.ok());
     REQUIRE(m.ok());
-    CHECK(a->refined.cost <= m->refined.cost + as.equivalent_cost * m->refined.sigma2);
+    REQUIRE(a->refined);
+    REQUIRE(m->refined);
+    CHECK(a->refined->cost <= m->refined->cost + as.equivalent_cost * m->refined->sigma2);
     e_pick.push_back(heading_rms_error(a->report.calibration, methods_test::truth(c), hs));
     e_min.push_back(heading_rms_error(m->report.calibration, methods_test::truth(c), hs));
   }
@@ -356,12 +393,16 @@ TEST_CASE("auto fits a level turntable as one ellipse and keeps the refinement o
       const auto a = run_auto<double>(c.X, as);
       REQUIRE(a.ok());
       const double e = heading_rms_error(a->report.calibration, methods_test::truth(c), level);
-      const double e_ref = heading_rms_error(a->refined.calibration, methods_test::truth(c), level);
+      REQUIRE(a->refined);
+      const double e_ref = heading_rms_error(a->refined->calibration, methods_test::truth(c), level);
       INFO("noise " << noise << " seed " << seed << ": thickness / noise "
                     << a->thickness / a->noise_sigma << ", level heading " << e
                     << " deg (refinement " << e_ref << " deg)");
       CHECK(a->model == AutoModel::single_ellipse);
-      CHECK(std::string(auto_model_name(a->model)) == "li-griffiths (single ellipse)");
+      CHECK(std::string(auto_model_name(a->model)) == "single_ellipse");
+      // Judged as today: the refinement's verdict, degenerate.
+      REQUIRE(a->diagnostics);
+      CHECK(a->diagnostics->verdict == Verdict::degenerate);
       CHECK(a->thickness < 1.5 * a->noise_sigma);
       CHECK(e < 0.5);
       CHECK(e < e_ref);
@@ -383,7 +424,8 @@ TEST_CASE("auto fits a level turntable as one ellipse and keeps the refinement o
   INFO("thickness / noise " << a->thickness / a->noise_sigma);
   CHECK(a->thickness > 1.5 * a->noise_sigma);
   CHECK(a->model == AutoModel::refined);
-  CHECK(a->report.calibration.G == a->refined.calibration.G);
+  REQUIRE(a->refined);
+  CHECK(a->report.calibration.G == a->refined->calibration.G);
   // The switch can be turned off.
   AutoSettings off = as;
   off.single_ellipse_thickness = 0;
@@ -400,7 +442,7 @@ TEST_CASE("fit_method gives each method's own entry point bit for bit", "[method
   opt.fit.field = 48.5;
   opt.ga = GaSettings::fast();
   opt.ga.threads = 1;
-  auto same = [](const Result<FitReport<double>>& x, const Result<FitReport<double>>& y) {
+  auto same = [](const auto& x, const Result<FitReport<double>>& y) {
     REQUIRE(x.ok());
     REQUIRE(y.ok());
     CHECK(x->calibration.G == y->calibration.G);
@@ -413,6 +455,19 @@ TEST_CASE("fit_method gives each method's own entry point bit for bit", "[method
   same(fit_method<double>(c.X, "ga-scale-free", opt), fit_ga_scale_free<double>(c.X, opt.ga, opt.fit));
   opt.als.max_evaluations = 60;  // not the check's settings: solved again
   same(fit_method<double>(c.X, "als", opt), fit_als<double>(c.X, opt.fit, opt.als));
-  opt.refuse_planar = false;
+  opt.refuse_planar = true;
   same(fit_method<double>(c.X, "als", opt), fit_als<double>(c.X, opt.fit, opt.als));
+  opt.refuse_planar = false;
+  opt.diagnose = false;  // no ALS solved at all
+  same(fit_method<double>(c.X, "als", opt), fit_als<double>(c.X, opt.fit, opt.als));
+  opt.als = AlsSettings{};
+  same(fit_method<double>(c.X, "als", opt), fit_als<double>(c.X, opt.fit));
+  opt.diagnose = true;
+  same(fit_method<double>(c.X, "plane", opt), fit_plane<double>(c.X, Plane<double>(0, 0, 1), opt.fit));
+  same(fit_method<double>(c.X, "minmax", opt), fit_minmax<double>(c.X, opt.fit));
+  same(fit_method<double>(c.X, "ga", opt), fit_ga<double>(c.X, opt.ga, opt.fit));
+  for (const bool refuse : {false, true}) {
+    opt.refuse_planar = refuse;
+    same(fit_method<double>(c.X, "auto", opt), fit_auto<double>(c.X, opt.fit));
+  }
 }

@@ -30,11 +30,16 @@
       const Eigen::MatrixBase<Eigen::MatrixXd>&, const AutoSettings&);                         \
   EXT template Result<FitReport<S>> fit_auto<S, Eigen::MatrixXd>(                              \
       const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitSettings&);                           \
+  EXT template Result<RefineResult<S>> evaluate_refinement<S, Eigen::MatrixXd>(                \
+      const Eigen::MatrixBase<Eigen::MatrixXd>&, const Calibration<S>&, const RefineSettings&); \
   EXT template Diagnostics<S> diagnose<S, Eigen::MatrixXd>(                                    \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&, const FitSettings&, const DiagnosticsSettings&); \
-  EXT template Result<FitReport<S>> fit_method<S, Eigen::MatrixXd>(                            \
+      const Eigen::MatrixBase<Eigen::MatrixXd>&, const Calibration<S>&,                         \
+      const DiagnoseInputs<S>&, const DiagnosticsSettings&);                                   \
+  EXT template Diagnostics<S> diagnose<S, Eigen::MatrixXd>(                                    \
+      const Eigen::MatrixBase<Eigen::MatrixXd>&, const AutoFit<S>&, const DiagnosticsSettings&); \
+  EXT template Result<MethodFit<S>> fit_method<S, Eigen::MatrixXd>(                            \
       const Eigen::MatrixBase<Eigen::MatrixXd>&, Method, const MethodSettings&);                \
-  EXT template Result<FitReport<S>> fit_method<S, Eigen::MatrixXd>(                            \
+  EXT template Result<MethodFit<S>> fit_method<S, Eigen::MatrixXd>(                            \
       const Eigen::MatrixBase<Eigen::MatrixXd>&, const char*, const MethodSettings&);
 
 namespace magcal {

@@ -394,7 +394,8 @@ TEST_CASE("auto's noise-frame choice can be turned off", "[methods]") {
   CHECK(a->noise_frames.z == Approx(cmp.z).epsilon(1e-6));
   CHECK(a->noise_frames.field_cost == Approx(cmp.field_cost).epsilon(1e-9));
   // The orthogonal cost recomputed from the raw samples is refine()'s.
-  CHECK(cmp.sensor_cost == Approx(s->refined.cost).epsilon(1e-9));
+  REQUIRE(s->refined);
+  CHECK(cmp.sensor_cost == Approx(s->refined->cost).epsilon(1e-9));
   // float: the same choice and, to float precision, the same calibration.
   // float's refinements agree only to its rounding times the problem's
   // condition, above the default polish gate here (docs/methods.md, "auto"),

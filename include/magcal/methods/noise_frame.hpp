@@ -18,10 +18,14 @@ enum class NoiseFrame : int {
   field = 1,   ///< isotropic in the calibrated frame: RefineDistance::calibrated
 };
 
-/// "sensor", "field".
-inline const char* noise_frame_name(NoiseFrame f) {
-  return f == NoiseFrame::field ? "field" : "sensor";
-}
+template <>
+struct EnumNames<NoiseFrame> {
+  static constexpr EnumName<NoiseFrame> table[] = {{NoiseFrame::sensor, "sensor"},
+                                                   {NoiseFrame::field, "field"}};
+};
+
+/// "sensor", "field": name_of.
+inline const char* noise_frame_name(NoiseFrame f) { return name_of(f); }
 
 /// What compare_noise_frames found: the likelihoods of the samples under
 /// noise in the sensor and under noise in the field, each at its own fit.

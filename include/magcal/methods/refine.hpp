@@ -28,15 +28,16 @@ enum class RefineDistance : int {
   calibrated = 2,
 };
 
-/// "sampson", "orthogonal", "calibrated".
-inline const char* refine_distance_name(RefineDistance d) {
-  switch (d) {
-    case RefineDistance::sampson: return "sampson";
-    case RefineDistance::orthogonal: return "orthogonal";
-    case RefineDistance::calibrated: return "calibrated";
-  }
-  return "unknown";
-}
+template <>
+struct EnumNames<RefineDistance> {
+  static constexpr EnumName<RefineDistance> table[] = {
+      {RefineDistance::sampson, "sampson"},
+      {RefineDistance::orthogonal, "orthogonal"},
+      {RefineDistance::calibrated, "calibrated"}};
+};
+
+/// "sampson", "orthogonal", "calibrated": name_of.
+inline const char* refine_distance_name(RefineDistance d) { return name_of(d); }
 
 /// Options of the Levenberg-Marquardt refinement (member defaults).
 struct RefineSettings {
@@ -102,23 +103,37 @@ void refine_normal_equations(const Eigen::MatrixBase<Derived>& X, const Vector3<
   A = A.template selfadjointView<Eigen::Upper>();
 }
 
-}  // namespace detail
+/// The refinement's problem in conditioned units: samples x_c = s (x - c),
+/// theta the conditioned parameters (field 1, rows of G with a positive
+/// diagonal), and the current normal equations at theta.
+template <class Scalar>
+struct RefineProblem {
+  Vector3<Scalar> c = Vector3<Scalar>::Zero();
+  Scalar s = 1;
+  Scalar field = 1;
+  Vector9<Scalar> theta = Vector9<Scalar>::Zero();
+  Scalar cost = 0;
+  Matrix9<Scalar> A = Matrix9<Scalar>::Zero();
+  Vector9<Scalar> g = Vector9<Scalar>::Zero();
+};
 
-/// Levenberg-Marquardt (Marquardt's diagonal scaling, Nielsen's damping
-/// update) over theta = (b, upper-triangular G), 9 parameters, minimising the
-/// sum of squared Sampson distances (sampson_residual; the default),
-/// orthogonal distances (orthogonal_residual) or calibrated-frame distances
-/// (calibrated_residual; RefineSettings::distance), all in raw sensor units,
-/// started from any calibration (e.g. an algebraic fit). The samples are
-/// conditioned internally (centred on the start's b, scaled by a power of two
-/// to a unit radius) so that float works as well as double; every pass
-/// accumulates fixed-size 9x9 normal equations, with no heap allocation per
-/// iteration. The rows of G keep a positive diagonal.
+/// Rows of the upper-triangular G with a negative diagonal are flipped (same
+/// ||G (x - b)||).
+template <class Scalar>
+void positive_diagonal(Vector9<Scalar>& th) {
+  if (th[3] < 0) th.template segment<3>(3) *= -1;
+  if (th[6] < 0) th.template segment<2>(6) *= -1;
+  if (th[8] < 0) th[8] *= -1;
+}
+
+/// Checks the samples, the start and the settings, conditions the problem
+/// (c = start b, s a power of two near 1 / mean radius) and evaluates the
+/// normal equations at the start (one pass).
 template <class Scalar, class Derived>
-Result<RefineResult<Scalar>> refine(const Eigen::MatrixBase<Derived>& X,
-                                    const Calibration<Scalar>& start,
-                                    const RefineSettings& set = {}) {
-  if (const Error e = detail::check_samples(X)) return e;
+Result<RefineProblem<Scalar>> refine_setup(const Eigen::MatrixBase<Derived>& X,
+                                           const Calibration<Scalar>& start,
+                                           const RefineSettings& set) {
+  if (const Error e = check_samples(X)) return e;
   const Scalar F = start.field;
   if (!(F > 0) || !std::isfinite(F))
     return make_error(ErrorCode::invalid_argument, "field must be positive and finite");
@@ -135,30 +150,29 @@ Result<RefineResult<Scalar>> refine(const Eigen::MatrixBase<Derived>& X,
   const Scalar det = t0[3] * t0[6] * t0[8];
   if (!(std::abs(det) > 0) || !std::isfinite(det))
     return make_error(ErrorCode::invalid_argument, "the start calibration's G is singular");
-  // Conditioning: c = start b, s a power of two near 1 / mean radius.
-  const Vector3<Scalar> c = start.b;
+  RefineProblem<Scalar> p;
+  p.c = start.b;
+  p.field = F;
   const Scalar radius = F / std::cbrt(std::abs(det));
   int ex = 0;
   std::frexp(radius, &ex);
-  const Scalar s = std::ldexp(Scalar(1), -ex);
-  Vector9<Scalar> th = Vector9<Scalar>::Zero();
-  th.template tail<6>() = t0.template tail<6>() / (F * s);
-  // Rows with a negative diagonal are flipped (same ||G (x - b)||).
-  if (th[3] < 0) th.template segment<3>(3) *= -1;
-  if (th[6] < 0) th.template segment<2>(6) *= -1;
-  if (th[8] < 0) th[8] *= -1;
-
-  RefineResult<Scalar> res;
-  res.n = static_cast<std::int64_t>(X.rows());
-  Scalar cost = 0;
-  Matrix9<Scalar> A = Matrix9<Scalar>::Zero();
-  Vector9<Scalar> g = Vector9<Scalar>::Zero();
-  detail::refine_normal_equations<Scalar>(X, c, s, th, set.distance, cost, A, g);
-  int passes = 1;
-  if (!std::isfinite(cost))
+  p.s = std::ldexp(Scalar(1), -ex);
+  p.theta.template tail<6>() = t0.template tail<6>() / (F * p.s);
+  positive_diagonal(p.theta);
+  refine_normal_equations<Scalar>(X, p.c, p.s, p.theta, set.distance, p.cost, p.A, p.g);
+  if (!std::isfinite(p.cost))
     return make_error(ErrorCode::numerical_range, "the refinement's cost is not finite at the start");
+  return p;
+}
+
+/// Levenberg-Marquardt passes from p's theta until converged or
+/// max_iterations passes in all (`passes` counts the setup's one). Fixed-size
+/// state, no heap. Returns whether it converged.
+template <class Scalar, class Derived>
+bool refine_iterate(const Eigen::MatrixBase<Derived>& X, const RefineSettings& set,
+                    RefineProblem<Scalar>& p, int& passes) {
   const Scalar tol = static_cast<Scalar>(set.tolerance);
-  Scalar mu = static_cast<Scalar>(set.initial_damping) * A.diagonal().maxCoeff();
+  Scalar mu = static_cast<Scalar>(set.initial_damping) * p.A.diagonal().maxCoeff();
   Scalar nu = 2;
   Matrix9<Scalar> An = Matrix9<Scalar>::Zero();
   Vector9<Scalar> gn = Vector9<Scalar>::Zero();
@@ -166,30 +180,30 @@ Result<RefineResult<Scalar>> refine(const Eigen::MatrixBase<Derived>& X,
   Vector9<Scalar> D = Vector9<Scalar>::Zero();
   bool converged = false;
   while (passes < set.max_iterations && !converged) {
-    const Scalar dmax = A.diagonal().maxCoeff();
-    D = A.diagonal().cwiseMax(Constants<Scalar>::eps() * dmax);
-    M = A;
+    const Scalar dmax = p.A.diagonal().maxCoeff();
+    D = p.A.diagonal().cwiseMax(Constants<Scalar>::eps() * dmax);
+    M = p.A;
     M.diagonal() += mu * D;
     Eigen::LDLT<Matrix9<Scalar>> ldlt(M);
-    const Vector9<Scalar> delta = ldlt.solve(Vector9<Scalar>(-g));
+    const Vector9<Scalar> delta = ldlt.solve(Vector9<Scalar>(-p.g));
     if (!delta.allFinite()) break;
-    if (delta.norm() <= tol * (th.norm() + tol)) {
+    if (delta.norm() <= tol * (p.theta.norm() + tol)) {
       converged = true;
       break;
     }
-    const Vector9<Scalar> tn = th + delta;
+    const Vector9<Scalar> tn = p.theta + delta;
     Scalar cn = 0;
-    detail::refine_normal_equations<Scalar>(X, c, s, tn, set.distance, cn, An, gn);
+    refine_normal_equations<Scalar>(X, p.c, p.s, tn, set.distance, cn, An, gn);
     ++passes;
     // Reduction the linear model predicts for cost = sum r^2.
-    const Scalar pred = delta.dot(Vector9<Scalar>(mu * D.cwiseProduct(delta) - g));
-    if (std::isfinite(cn) && cn < cost) {
-      const Scalar rho = pred > 0 ? (cost - cn) / pred : Scalar(1);
-      const Scalar rel = (cost - cn) / cost;
-      th = tn;
-      cost = cn;
-      A = An;
-      g = gn;
+    const Scalar pred = delta.dot(Vector9<Scalar>(mu * D.cwiseProduct(delta) - p.g));
+    if (std::isfinite(cn) && cn < p.cost) {
+      const Scalar rho = pred > 0 ? (p.cost - cn) / pred : Scalar(1);
+      const Scalar rel = (p.cost - cn) / p.cost;
+      p.theta = tn;
+      p.cost = cn;
+      p.A = An;
+      p.g = gn;
       const Scalar q = 2 * rho - 1;
       mu *= std::max(Scalar(1) / 3, Scalar(1) - q * q * q);
       nu = 2;
@@ -200,26 +214,75 @@ Result<RefineResult<Scalar>> refine(const Eigen::MatrixBase<Derived>& X,
       if (nu > Scalar(1e12)) converged = true;  // no descent left: at the minimum to rounding
     }
   }
-  // Positive diagonal again (a step may cross zero).
-  if (th[3] < 0) th.template segment<3>(3) *= -1;
-  if (th[6] < 0) th.template segment<2>(6) *= -1;
-  if (th[8] < 0) th[8] *= -1;
+  return converged;
+}
 
-  // Back to input units: b = c + b_c / s, G = F s U; r = r_c / s.
+/// p back in input units: b = c + b_c / s, G = F s U; r = r_c / s; the
+/// normal matrix rescaled to the input-unit parameters.
+template <class Scalar>
+Result<RefineResult<Scalar>> refine_result(RefineProblem<Scalar>& p, std::int64_t n, int passes,
+                                           bool converged) {
+  // Positive diagonal again (a step may cross zero).
+  positive_diagonal(p.theta);
+  const Scalar F = p.field, s = p.s;
+  RefineResult<Scalar> res;
+  res.n = n;
   Vector9<Scalar> t = Vector9<Scalar>::Zero();
-  t.template head<3>() = c + th.template head<3>() / s;
-  t.template tail<6>() = th.template tail<6>() * (F * s);
+  t.template head<3>() = p.c + p.theta.template head<3>() / s;
+  t.template tail<6>() = p.theta.template tail<6>() * (F * s);
   res.calibration = parameters_to_calibration<Scalar>(t, F);
   Vector9<Scalar> Dr = Vector9<Scalar>::Ones();
   Dr.template tail<6>().setConstant(Scalar(1) / (F * s * s));
-  res.normal = Dr.asDiagonal() * A * Dr.asDiagonal();
-  res.cost = cost / (s * s);
+  res.normal = Dr.asDiagonal() * p.A * Dr.asDiagonal();
+  res.cost = p.cost / (s * s);
   res.sigma2 = res.n > 9 ? res.cost / static_cast<Scalar>(res.n - 9) : Scalar(0);
   res.iterations = passes;
   res.converged = converged;
   if (!res.calibration.G.allFinite() || !res.calibration.b.allFinite())
     return make_error(ErrorCode::numerical_range, "the refinement diverged");
   return res;
+}
+
+}  // namespace detail
+
+/// Levenberg-Marquardt (Marquardt's diagonal scaling, Nielsen's damping
+/// update) over theta = (b, upper-triangular G), 9 parameters, minimising the
+/// sum of squared Sampson distances (sampson_residual; the default),
+/// orthogonal distances (orthogonal_residual) or calibrated-frame distances
+/// (calibrated_residual; RefineSettings::distance), all in raw sensor units,
+/// started from any calibration (e.g. an algebraic fit). The samples are
+/// conditioned internally (centred on the start's b, scaled by a power of two
+/// to a unit radius) so that float works as well as double; every pass
+/// accumulates fixed-size 9x9 normal equations, with no heap allocation per
+/// iteration. The rows of G keep a positive diagonal. Stages:
+/// detail::refine_setup, refine_iterate, refine_result.
+template <class Scalar, class Derived>
+Result<RefineResult<Scalar>> refine(const Eigen::MatrixBase<Derived>& X,
+                                    const Calibration<Scalar>& start,
+                                    const RefineSettings& set = {}) {
+  auto p = detail::refine_setup(X, start, set);
+  if (!p) return p.error();
+  int passes = 1;
+  const bool converged = detail::refine_iterate(X, set, p.value(), passes);
+  return detail::refine_result(p.value(), static_cast<std::int64_t>(X.rows()), passes, converged);
+}
+
+/// The refinement's measurements at `calibration` without moving it: one
+/// pass of the normal equations (the same code as refine()'s), returned as a
+/// RefineResult with iterations = 0 and converged = false: the cost and
+/// sigma2 = cost / (N - 9) of `set.distance` there, and the Gauss-Newton
+/// normal matrix at it (calibration_parameters order; a G that is not upper
+/// triangular is taken as chol(G^T G)). `calibration` is returned as given.
+/// Used by diagnose() to judge a calibration that was not refined.
+template <class Scalar, class Derived>
+Result<RefineResult<Scalar>> evaluate_refinement(const Eigen::MatrixBase<Derived>& X,
+                                                 const Calibration<Scalar>& calibration,
+                                                 const RefineSettings& set = {}) {
+  auto p = detail::refine_setup(X, calibration, set);
+  if (!p) return p.error();
+  auto r = detail::refine_result(p.value(), static_cast<std::int64_t>(X.rows()), 0, false);
+  if (r) r->calibration = calibration;
+  return r;
 }
 
 /// refine() as a FitReport (plane default, lambda NaN, k normalised as

@@ -1,11 +1,13 @@
 // magcal: every calibration method behind one name-based entry point, so
-// that callers (and the Python layer) can expose them uniformly.
+// that callers (and the Python layer) can expose them uniformly, each with
+// the same policy (refuse_planar) and the same judge (diagnose).
 // docs/methods.md.
 #pragma once
 
 #include <Eigen/Core>
 #include <cstring>
 #include <limits>
+#include <optional>
 #include <utility>
 
 #include "magcal/methods/als.hpp"
@@ -25,48 +27,42 @@ namespace magcal {
 
 /// The calibration methods (docs/methods.md has one section each).
 enum class Method : int {
-  minmax = 0,     ///< per-axis offset and scale (baselines.hpp)
-  sphere,         ///< hard iron only (baselines.hpp)
-  li_griffiths,   ///< ellipsoid-specific direct fit (li_griffiths.hpp)
-  als,            ///< adjusted least squares (als.hpp)
-  ga,             ///< the paper: GA over the plane, fitness Eq. 22 (fit.hpp)
-  ga_scale_free,  ///< the GA with ScaleFreeFitness (scale_free_fitness.hpp)
-  automatic,      ///< "auto" (auto_fit.hpp)
+  minmax = 0,     ///< per-axis offset and scale (methods/minmax.hpp)
+  sphere,         ///< hard iron only (methods/sphere.hpp)
+  li_griffiths,   ///< ellipsoid-specific direct fit (methods/li_griffiths.hpp)
+  als,            ///< adjusted least squares (methods/als.hpp)
+  ga,             ///< the paper: GA over the plane, fitness Eq. 22 (paper/paper_fit.hpp)
+  ga_scale_free,  ///< the GA with ScaleFreeFitness (methods/scale_free.hpp)
+  automatic,      ///< "auto" (methods/auto.hpp)
+  plane,          ///< the paper's fit on the fixed plane MethodSettings::plane (Eq. 18-21)
 };
 
-constexpr int kMethodCount = 7;
+template <>
+struct EnumNames<Method> {
+  static constexpr EnumName<Method> table[] = {
+      {Method::minmax, "minmax"},         {Method::sphere, "sphere"},
+      {Method::li_griffiths, "li-griffiths"}, {Method::als, "als"},
+      {Method::ga, "ga"},                 {Method::ga_scale_free, "ga-scale-free"},
+      {Method::automatic, "auto"},        {Method::plane, "plane"}};
+};
+
+constexpr int kMethodCount = enum_count<Method>();
 
 /// The method's name as users write it: "minmax", "sphere", "li-griffiths",
-/// "als", "ga", "ga-scale-free", "auto".
-inline const char* method_name(Method m) {
-  switch (m) {
-    case Method::minmax: return "minmax";
-    case Method::sphere: return "sphere";
-    case Method::li_griffiths: return "li-griffiths";
-    case Method::als: return "als";
-    case Method::ga: return "ga";
-    case Method::ga_scale_free: return "ga-scale-free";
-    case Method::automatic: return "auto";
-  }
-  return "unknown";
-}
+/// "als", "ga", "ga-scale-free", "auto", "plane" (name_of).
+inline const char* method_name(Method m) { return name_of(m); }
 
 /// Parses a name of method_name(); false (and `out` untouched) if unknown.
-inline bool parse_method(const char* name, Method& out) {
-  if (!name) return false;
-  for (int i = 0; i < kMethodCount; ++i)
-    if (std::strcmp(name, method_name(static_cast<Method>(i))) == 0) {
-      out = static_cast<Method>(i);
-      return true;
-    }
-  return false;
-}
+inline bool parse_method(const char* name, Method& out) { return parse_enum(name, out); }
 
 /// Options of fit_method. Member defaults reproduce each method's own
-/// entry point.
+/// entry point; the policy (refuse_planar, diagnose) is the same for every
+/// method.
 struct MethodSettings {
   FitSettings fit;                          ///< field and the Eq. 21 solver path
   GaSettings ga = GaSettings::paper();     ///< for ga and ga-scale-free
+  /// For plane: the normal (a, b, g) of the fixed plane of Eq. 18.
+  Eigen::Vector3d plane = Eigen::Vector3d(0, 0, 1);
   PlaneQuality quality = PlaneQuality::sampson;  ///< for ga-scale-free
   /// For ga-scale-free: polish the GA's best plane (polish_plane).
   bool polish = true;
@@ -76,19 +72,24 @@ struct MethodSettings {
   bool refine = false;
   /// Refuse samples that span a single plane, whatever the method
   /// (check_not_planar, coverage.hpp): ErrorCode::degenerate instead of a
-  /// 3-D calibration those samples do not determine.
-  bool refuse_planar = true;
+  /// 3-D calibration those samples do not determine. Off by default: such
+  /// samples get a calibration whose diagnostics say degenerate
+  /// (Diagnostics::warns()).
+  bool refuse_planar = false;
   /// For auto: choose between noise in the sensor and noise in the field by
   /// Vuong's likelihood-ratio test (AutoSettings::select_noise_frame).
   bool select_noise_frame = true;
+  /// Judge the result (diagnose(), MethodFit::diagnostics).
+  bool diagnose = true;
+  DiagnosticsSettings diagnostics;         ///< the verdict's thresholds
 };
 
 /// Former name of MethodSettings (kept for one release).
 using MethodOptions = MethodSettings;
 
 /// The AutoSettings of fit_method(X, Method::automatic, opt): field, ALS,
-/// refinement, refuse_planar and select_noise_frame from `opt`, the other
-/// members at their defaults.
+/// refinement, refuse_planar, select_noise_frame, diagnose and diagnostics
+/// from `opt`, the other members at their defaults.
 inline AutoSettings auto_settings(const MethodSettings& opt) {
   AutoSettings set;
   set.fit = opt.fit;
@@ -96,8 +97,19 @@ inline AutoSettings auto_settings(const MethodSettings& opt) {
   set.als = opt.als;
   set.refuse_planar = opt.refuse_planar;
   set.select_noise_frame = opt.select_noise_frame;
+  set.diagnose = opt.diagnose;
+  set.diagnostics = opt.diagnostics;
   return set;
 }
+
+/// The one result of fit_method: the method's FitReport, which method made
+/// it, for auto everything the pipeline computed, and the verdict.
+template <class Scalar>
+struct MethodFit : FitReport<Scalar> {
+  Method method = Method::automatic;
+  std::optional<AutoFit<Scalar>> automatic;       ///< Method::automatic only
+  std::optional<Diagnostics<Scalar>> diagnostics;  ///< with MethodSettings::diagnose
+};
 
 namespace detail {
 
@@ -107,81 +119,134 @@ inline bool default_als(const AlsSettings& set) {
   return !(set.noise_sigma > 0) && set.max_evaluations == AlsSettings{}.max_evaluations;
 }
 
-}  // namespace detail
-
-/// Fits samples (rows of an N x 3 matrix) with the named method and returns
-/// a FitReport. For the methods without an intersecting plane `plane` keeps
-/// its default, `lambda` is NaN and `k` is normalised as
-/// k . m(x) = ||G (x - b)||^2 / field^2 - 1; the norm statistics are exact.
-/// The samples are conditioned once for the planarity check and the method,
-/// and `als` reuses the check's ALS solve when its AlsSettings are the
-/// defaults; the results are those of the method's own entry point.
+/// fit_method for auto: run_auto with auto_settings(opt).
 template <class Scalar, class Derived>
-Result<FitReport<Scalar>> fit_method(const Eigen::MatrixBase<Derived>& X, Method m,
-                                     const MethodSettings& opt = {}) {
-  if (m == Method::automatic) {
-    auto a = run_auto<Scalar>(X, auto_settings(opt));
-    if (!a) return a.error();
-    return std::move(a.value().report);
-  }
+Result<MethodFit<Scalar>> fit_method_auto(const Eigen::MatrixBase<Derived>& X,
+                                          const MethodSettings& opt) {
+  auto a = run_auto<Scalar>(X, auto_settings(opt));
+  if (!a) return a.error();
+  MethodFit<Scalar> out;
+  static_cast<FitReport<Scalar>&>(out) = a->report;
+  out.method = Method::automatic;
+  out.diagnostics = a->diagnostics;
+  out.automatic = std::move(a.value());
+  return out;
+}
+
+/// One method other than auto and minmax on the conditioned samples, its
+/// norm statistics exact; `als` is the planarity check's ALS solve (valid
+/// when `als_solved`), reused by `als` with default AlsSettings.
+template <class Scalar, class Derived>
+Result<FitReport<Scalar>> fit_conditioned(const Eigen::MatrixBase<Derived>& X,
+                                          const ConditionedScatter<Scalar>& cs, Method m,
+                                          const MethodSettings& opt,
+                                          const Result<AlsSolution<Scalar>>& als, bool als_solved) {
   Result<FitReport<Scalar>> r = make_error(ErrorCode::invalid_argument, "unknown method");
-  if (m == Method::minmax) {
-    // minmax reads the samples, not J^T J: condition them for the check only.
-    if (opt.refuse_planar) {
-      const auto cs = condition_samples<Scalar>(X);
-      if (!cs) return cs.error();
-      if (const Error e = check_not_planar(cs.value())) return e;
+  switch (m) {
+    case Method::sphere: r = fit_sphere(cs, opt.fit); break;
+    case Method::li_griffiths: r = fit_li_griffiths(cs, opt.fit); break;
+    case Method::als:
+      r = als_solved && default_als(opt.als) ? fit_als(cs, als, opt.fit)
+                                             : fit_als(cs, opt.fit, opt.als);
+      break;
+    case Method::ga: r = fit_ga(cs, opt.ga, opt.fit); break;
+    case Method::ga_scale_free:
+      r = fit_ga_scale_free(cs, opt.ga, opt.fit, opt.quality, opt.polish);
+      break;
+    case Method::plane: {
+      const Plane<Scalar> plane(Vector3<Scalar>(opt.plane.cast<Scalar>()));
+      if (!plane.valid())
+        return make_error(ErrorCode::invalid_argument,
+                          "MethodSettings::plane must be a finite, nonzero normal");
+      r = fit_plane(cs, plane, opt.fit);
+      break;
     }
-    r = fit_minmax<Scalar>(X, opt.fit);
-  } else {
-    const auto cs = condition_samples<Scalar>(X);
-    if (!cs) return cs.error();
-    // check_not_planar(cs) with its ALS solve kept for `als`.
-    Result<AlsSolution<Scalar>> als =
-        make_error(ErrorCode::invalid_argument, "ALS not solved");
-    if (opt.refuse_planar) {
-      als = solve_als(cs.value());
-      if (als)
-        if (const Error e = check_not_planar<Scalar>(cs.value(), als->noise_sigma)) return e;
-    }
-    switch (m) {
-      case Method::sphere: r = fit_sphere(cs.value(), opt.fit); break;
-      case Method::li_griffiths: r = fit_li_griffiths(cs.value(), opt.fit); break;
-      case Method::als:
-        r = opt.refuse_planar && detail::default_als(opt.als)
-                ? fit_als(cs.value(), als, opt.fit)
-                : fit_als(cs.value(), opt.fit, opt.als);
-        break;
-      case Method::ga: r = fit_ga(cs.value(), opt.ga, opt.fit); break;
-      case Method::ga_scale_free:
-        r = fit_ga_scale_free(cs.value(), opt.ga, opt.fit, opt.quality, opt.polish);
-        break;
-      default: break;
-    }
-    if (r) detail::exact_norm_stats(r.value(), X);
+    default: break;
   }
-  if (!r || !opt.refine) return r;
-  // Keep what the method learned (plane, GA history), replace the calibration.
-  const auto ref = magcal::refine(X, r->calibration, opt.refinement);
+  if (r) exact_norm_stats(r.value(), X);
+  return r;
+}
+
+/// `rep` refined geometrically (MethodSettings::refine): keeps what the
+/// method learned (plane, GA history), replaces the calibration.
+template <class Scalar, class Derived>
+Result<RefineResult<Scalar>> refine_method_fit(const Eigen::MatrixBase<Derived>& X,
+                                               const MethodSettings& opt, FitReport<Scalar>& rep) {
+  auto ref = magcal::refine(X, rep.calibration, opt.refinement);
   if (!ref) return ref.error();
-  FitReport<Scalar> rep = std::move(r.value());
   rep.calibration = ref->calibration;
   rep.k = calibration_to_coefficients(rep.calibration);
   rep.lambda = std::numeric_limits<Scalar>::quiet_NaN();
-  detail::exact_norm_stats(rep, X);
-  return rep;
+  exact_norm_stats(rep, X);
+  return ref;
 }
 
-/// fit_method with the method given by name; ErrorCode::invalid_argument for
-/// an unknown name.
+}  // namespace detail
+
+/// Fits samples (rows of an N x 3 matrix) with the named method. For the
+/// methods without an intersecting plane `plane` keeps its default, `lambda`
+/// is NaN and `k` is normalised as k . m(x) = ||G (x - b)||^2 / field^2 - 1;
+/// the norm statistics are exact. The calibrations are those of the
+/// method's own entry point (fit_minmax, fit_sphere, ..., fit_plane on
+/// opt.plane, run_auto with auto_settings(opt)), refined with opt.refine.
+/// One policy for every method: with opt.refuse_planar, samples spanning a
+/// single plane are ErrorCode::degenerate (check_not_planar with the ALS noise
+/// estimate); without it (the default) they get a calibration whose
+/// diagnostics are degenerate (Diagnostics::warns()). With opt.diagnose (the
+/// default) the result is judged by diagnose(), given the ALS noise estimate
+/// of the planarity solve (ALS is solved for every method when refusing or
+/// diagnosing; `als` reuses that solve when its AlsSettings are the defaults)
+/// and the refinement when the method was refined; for auto, the pipeline's
+/// own last stage (AutoFit::diagnostics, also in `automatic`).
 template <class Scalar, class Derived>
-Result<FitReport<Scalar>> fit_method(const Eigen::MatrixBase<Derived>& X, const char* name,
+Result<MethodFit<Scalar>> fit_method(const Eigen::MatrixBase<Derived>& X, Method m,
+                                     const MethodSettings& opt = {}) {
+  if (m == Method::automatic) return detail::fit_method_auto<Scalar>(X, opt);
+  // Condition once: for the planarity check and the judge's noise (the
+  // ALS solve), and for the method itself (except minmax, which reads the
+  // samples).
+  const bool solve = opt.refuse_planar || opt.diagnose;
+  Result<ConditionedScatter<Scalar>> cs =
+      make_error(ErrorCode::invalid_argument, "samples not conditioned");
+  if (solve || m != Method::minmax) {
+    cs = condition_samples<Scalar>(X);
+    // minmax does not need the conditioned samples: only refuse_planar does.
+    if (!cs && (m != Method::minmax || opt.refuse_planar)) return cs.error();
+  }
+  Result<AlsSolution<Scalar>> als = make_error(ErrorCode::invalid_argument, "ALS not solved");
+  const bool als_solved = solve && cs.ok();
+  if (als_solved) {
+    als = solve_als(cs.value());
+    if (opt.refuse_planar && als)
+      if (const Error e = check_not_planar<Scalar>(cs.value(), als->noise_sigma)) return e;
+  }
+  auto r = m == Method::minmax ? fit_minmax<Scalar>(X, opt.fit)
+                               : detail::fit_conditioned(X, cs.value(), m, opt, als, als_solved);
+  if (!r) return r.error();
+  MethodFit<Scalar> out;
+  static_cast<FitReport<Scalar>&>(out) = std::move(r.value());
+  out.method = m;
+  DiagnoseInputs<Scalar> in;
+  if (als && als->noise_sigma > 0) in.noise_sigma = als->noise_sigma;
+  if (opt.refine) {
+    auto ref = detail::refine_method_fit(X, opt, static_cast<FitReport<Scalar>&>(out));
+    if (!ref) return ref.error();
+    in.refined = std::move(ref.value());
+  }
+  if (opt.diagnose) out.diagnostics = diagnose(X, out.calibration, in, opt.diagnostics);
+  return out;
+}
+
+/// fit_method with the method given by name (method_name);
+/// ErrorCode::invalid_argument for an unknown name.
+template <class Scalar, class Derived>
+Result<MethodFit<Scalar>> fit_method(const Eigen::MatrixBase<Derived>& X, const char* name,
                                      const MethodSettings& opt = {}) {
   Method m = Method::automatic;
-  if (!parse_method(name, m))
+  if (!parse_enum(name, m))
     return make_error(ErrorCode::invalid_argument,
-                      "unknown method; use minmax, sphere, li-griffiths, als, ga, ga-scale-free "
-                      "or auto");
+                      "unknown method; use minmax, sphere, li-griffiths, als, ga, ga-scale-free, "
+                      "plane or auto");
   return fit_method<Scalar>(X, m, opt);
 }
 

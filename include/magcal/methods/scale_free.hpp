@@ -29,6 +29,12 @@ enum class PlaneQuality : int {
   sampson = 1,
 };
 
+template <>
+struct EnumNames<PlaneQuality> {
+  static constexpr EnumName<PlaneQuality> table[] = {{PlaneQuality::sampson, "sampson"},
+                                                     {PlaneQuality::norm_spread, "norm_spread"}};
+};
+
 namespace detail {
 
 /// k with the sign of a positive trace(H), its H (Eq. 5) and centre
