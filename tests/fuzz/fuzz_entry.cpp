@@ -7,7 +7,7 @@
 //   byte 1   flags: bits 0-1 sample encoding (raw double, raw float,
 //            structured, int16 counts), bit 2 float computation, bit 3
 //            reference path, bit 4 refine, bit 5 refuse_planar off, bit 6
-//            threads = -1 (invalid)
+//            threads = -1 (invalid), bit 7 diagnose off
 //   2..16    GA settings (small: population < 34, generations < 9), field,
 //            plane normal, ALS/refinement settings
 // Missing bytes read as 0, so every byte string is a valid input.
@@ -165,6 +165,18 @@ void check(const magcal::Result<magcal::FitReport<Scalar>>& r, const char* where
   check_calibration(r->calibration, where);
 }
 
+/// fit_method's result: a valid calibration, and a verdict with a reason.
+template <class Scalar>
+void check(const magcal::Result<magcal::MethodFit<Scalar>>& r, const char* where) {
+  if (!r) return check_error(r.error());
+  check_calibration(r->calibration, where);
+  if (r->diagnostics) {
+    const int v = static_cast<int>(r->diagnostics->verdict);
+    if (v < 0 || v > static_cast<int>(magcal::Verdict::poor_fit)) fail("verdict out of range", where);
+    if (std::strlen(r->diagnostics->reason) < 10) fail("verdict without a reason from", where);
+  }
+}
+
 struct Options {
   magcal::MethodSettings method;
   magcal::Plane<double> plane;
@@ -175,7 +187,7 @@ struct Options {
 
 Options options(Bytes& in) {
   Options o;
-  o.entry = in.u8() % 12;
+  o.entry = in.u8() % (magcal::kMethodCount + 5);
   const std::uint8_t flags = in.u8();
   o.mode = flags & 3;
   o.use_float = (flags & 4) != 0;
@@ -183,6 +195,7 @@ Options options(Bytes& in) {
   m.fit.path = (flags & 8) ? magcal::PlanePath::reference : magcal::PlanePath::fast;
   m.refine = (flags & 16) != 0;
   m.refuse_planar = (flags & 32) == 0;
+  m.diagnose = (flags & 128) == 0;
   m.ga = magcal::GaSettings::fast();
   m.ga.threads = (flags & 64) ? -1 : 1;
   m.ga.population = in.u8() % 34;
@@ -194,6 +207,7 @@ Options options(Bytes& in) {
   m.ga.temperature = temperature_value(in.u8());
   m.fit.field = field_value(in.u8());
   o.plane = magcal::Plane<double>(in.i8() / 16.0, in.i8() / 16.0, in.i8() / 16.0);
+  m.plane = o.plane.normal;
   const std::uint8_t s = in.u8();
   m.als.noise_sigma = (s & 0x80) ? special(s) : s / 1000.0;
   m.als.max_evaluations = in.u8() % 64;
@@ -211,8 +225,8 @@ void run_typed(const Options& o, const Eigen::MatrixXd& X, Bytes& in) {
     check(magcal::fit_method<Scalar>(X, m, o.method), magcal::method_name(m));
     return;
   }
-  switch (o.entry) {
-    case 7: {  // a method by a fuzzed name
+  switch (o.entry - magcal::kMethodCount) {
+    case 0: {  // a method by a fuzzed name
       char name[16] = {};
       for (int i = 0; i < 15; ++i) name[i] = static_cast<char>(in.u8() % 128);
       magcal::Method m;
@@ -222,9 +236,9 @@ void run_typed(const Options& o, const Eigen::MatrixXd& X, Bytes& in) {
       check(r, "fit_method(name)");
       break;
     }
-    case 8: check(magcal::fit_plane<Scalar>(X, plane, o.method.fit), "fit_plane"); break;
-    case 9: check(magcal::fit_ga<Scalar>(X, o.method.ga, o.method.fit), "fit_ga"); break;
-    case 10: {  // streamed in chunks into two accumulators, merged
+    case 1: check(magcal::fit_plane<Scalar>(X, plane, o.method.fit), "fit_plane"); break;
+    case 2: check(magcal::fit_ga<Scalar>(X, o.method.ga, o.method.fit), "fit_ga"); break;
+    case 3: {  // streamed in chunks into two accumulators, merged
       magcal::ScatterAccumulator<Scalar> a, b;
       const Eigen::Index cut = X.rows() > 0 ? static_cast<Eigen::Index>(in.u8()) % X.rows() : 0;
       for (Eigen::Index r = 0; r < cut; ++r) a.add(X.row(r).transpose().template cast<Scalar>());
