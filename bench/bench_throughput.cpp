@@ -121,15 +121,19 @@ void BM_Accumulate(benchmark::State& st) {
 }
 
 // End-to-end C++ fits: fit_method(X, name) (conditioning, the method, the
-// norm statistics), default options (the paper's GA for ga / ga-scale-free).
+// norm statistics), default options (the paper's GA for ga / ga-scale-free)
+// except the judge (MethodSettings::diagnose off: the fit alone, as measured
+// before diagnose() became fit_method's last stage).
 void BM_Fit(benchmark::State& st) {
   static const char* names[] = {"minmax", "sphere", "li-griffiths", "als",
                                 "ga",     "ga-scale-free", "auto"};
   const char* name = names[st.range(0)];
   const int n = static_cast<int>(st.range(1));
   const Eigen::MatrixXd X = magcal_bench::tumble(n);
+  magcal::MethodSettings settings;
+  settings.diagnose = false;
   for (auto _ : st) {
-    const auto r = magcal::fit_method<double>(X, name);
+    const auto r = magcal::fit_method<double>(X, name, settings);
     if (!r.ok()) st.SkipWithError("fit failed");
     benchmark::DoNotOptimize(r);
   }
@@ -148,6 +152,7 @@ void BM_AutoPolish(benchmark::State& st) {
   magcal::AutoSettings set;
   set.orthogonal_polish = stage >= 1;
   set.select_noise_frame = stage >= 2;
+  set.diagnose = false;  // the fit's stages only
   for (auto _ : st) {
     const auto r = magcal::run_auto<double>(X, set);
     if (!r.ok() || r->polished != (stage >= 1) || r->noise_frames.ok != (stage >= 2))
