@@ -49,6 +49,13 @@ using Vector9 = Eigen::Matrix<Scalar, 9, 1>;
 template <class Scalar>
 using Matrix9 = Eigen::Matrix<Scalar, 9, 9>;
 
+/// An N x 3 array of samples seen in place, in any storage order and with any
+/// positive element strides (e.g. a NumPy array or every second row of a
+/// buffer). One of the sample types of the compiled instances (instances.hpp).
+template <class T>
+using SampleMap = Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, 3, Eigen::RowMajor>,
+                             Eigen::Unaligned, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>>;
+
 /// Thresholds that depend on the floating-point type (cf. Sophus' Constants).
 template <class Scalar>
 struct Constants {
