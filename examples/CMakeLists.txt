@@ -1,9 +1,16 @@
+# The examples are consumers: they link the compiled instances when the build
+# has them (a test build does), else they compile the fits themselves.
 add_executable(magcal_calibrate calibrate_csv.cpp)
 target_link_libraries(magcal_calibrate PRIVATE magcal_dev)
 add_executable(magcal_streaming streaming.cpp)
 target_link_libraries(magcal_streaming PRIVATE magcal_dev)
 add_executable(magcal_readme_example readme_example.cpp)
 target_link_libraries(magcal_readme_example PRIVATE magcal_dev)
+if(TARGET magcal_instances)
+  target_link_libraries(magcal_calibrate PRIVATE magcal_instances)
+  target_link_libraries(magcal_readme_example PRIVATE magcal_instances)
+  target_link_libraries(magcal_streaming PRIVATE magcal_instances)
+endif()
 if(MAGCAL_BUILD_TESTS)
   add_test(NAME example_calibrate_wagonwheel
            COMMAND magcal_calibrate ${MAGCAL_DATA_DIR}/wagonwheel.csv)

@@ -10,12 +10,13 @@ int main() {
     X.row(i) = (Eigen::Vector3d(1.2, 0.9, 1.0).asDiagonal() * u * 48.5 +
                 Eigen::Vector3d(12, -7, 30)).transpose();
   }
-  magcal::FitSettings opt;
-  opt.field = 48.5;  // scale calibrated output to 48.5 uT
-  auto fit = magcal::fit_auto<double>(X, opt);  // or fit_ga(X, GaSettings::paper(), opt)
+  magcal::MethodSettings set;
+  set.fit.field = 48.5;  // scale calibrated output to 48.5 uT
+  auto fit = magcal::fit_method<double>(X, "auto", set);  // or "ga": the paper's GA
   if (!fit) { std::printf("%s\n", fit.message().c_str()); return 1; }
   const magcal::Calibration<double>& cal = fit->calibration;
   Eigen::Vector3d m = cal.apply(X.row(0).transpose());  // G (x - b)
   std::printf("b = %.3f %.3f %.3f, |m| = %.3f, spread %.2e\n",
               cal.b[0], cal.b[1], cal.b[2], m.norm(), fit->norm.spread());
+  std::printf("%s: %s\n", magcal::name_of(fit->diagnostics->verdict), fit->diagnostics->reason);
 }

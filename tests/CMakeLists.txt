@@ -8,22 +8,13 @@ else()
   set(MAGCAL_CATCH_MAJOR 2)
 endif()
 
-file(GLOB MAGCAL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/*.test.cpp)
-# The heavy templates, instantiated once (cpp/methods_instances.hpp,
-# cpp/test_util.hpp) and shared by the test runner and the fuzz-corpus
-# replay (tests/fuzz), which would otherwise compile them again.
-set(_magcal_method_instances
-  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/instances_methods_double.test.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/instances_methods_float.test.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/instances_double.test.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/instances_float.test.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/instances_solver.test.cpp)
-list(REMOVE_ITEM MAGCAL_TEST_SOURCES ${_magcal_method_instances})
-add_library(magcal_method_instances OBJECT ${_magcal_method_instances})
-target_link_libraries(magcal_method_instances PRIVATE magcal_dev)
-add_executable(magcal_tests cpp/main.cpp ${MAGCAL_TEST_SOURCES}
-  $<TARGET_OBJECTS:magcal_method_instances>)
-target_link_libraries(magcal_tests PRIVATE magcal_dev)
+# The test files mirror include/magcal/ (paper/, methods/, quality/); the
+# fits they call come compiled from magcal::instances (the Eigen::MatrixXd
+# group: tests/run_all.sh sets MAGCAL_INSTANCE_SAMPLES=xd).
+file(GLOB_RECURSE MAGCAL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/*.test.cpp)
+add_executable(magcal_tests cpp/main.cpp cpp/solver_forwarders.cpp ${MAGCAL_TEST_SOURCES})
+target_include_directories(magcal_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp)
+target_link_libraries(magcal_tests PRIVATE magcal_instances magcal_dev)
 if(MAGCAL_SANITIZE)
   # Catch2's runner is not what the sanitizers are for, and instrumented it
   # is the slowest file of the build (139 s against 22 s, measured).

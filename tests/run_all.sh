@@ -30,8 +30,10 @@ fi
 
 # 2. C++: configure, build, ctest.
 echo "== C++ tests"
+# The tests link magcal::instances built for Eigen::MatrixXd samples only
+# (the Python build compiles the strided-view group it needs itself).
 cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
-  -DMAGCAL_BUILD_TESTS=ON -DMAGCAL_BUILD_EXAMPLES=ON >/dev/null
+  -DMAGCAL_BUILD_TESTS=ON -DMAGCAL_BUILD_EXAMPLES=ON -DMAGCAL_INSTANCE_SAMPLES=xd >/dev/null
 cmake --build "$build" -j "$jobs"
 (cd "$build" && ctest --output-on-failure -j "$jobs" --no-tests=error)
 
@@ -41,7 +43,7 @@ cmake --build "$build" -j "$jobs"
 if [ "${MAGCAL_SKIP_SANITIZE:-0}" != 1 ]; then
   echo "== C++ tests under AddressSanitizer + UBSan"
   cmake -S . -B "$build-asan" -G Ninja -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 \
-    -DMAGCAL_BUILD_TESTS=ON -DMAGCAL_SANITIZE=ON >/dev/null
+    -DMAGCAL_BUILD_TESTS=ON -DMAGCAL_SANITIZE=ON -DMAGCAL_INSTANCE_SAMPLES=xd >/dev/null
   cmake --build "$build-asan" -j "$jobs"
   (cd "$build-asan" &&
     ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
@@ -55,6 +57,9 @@ if [ "${MAGCAL_SKIP_PYTHON:-0}" != 1 ]; then
   [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
   "$venv/bin/python" -m pip install -q --upgrade pip >/dev/null
   "$venv/bin/python" -m pip install -q ".[test,plot]"
+  # The C++ command-line example, for the test that C++ and Python give
+  # bit-identical calibrations (tests/python/test_one_vocabulary.py).
+  export MAGCAL_CALIBRATE_BIN="$build/examples/magcal_calibrate"
   set +e
   (cd "$build" && "$venv/bin/python" -m pytest "$root/tests/python" -q -p no:cacheprovider)
   rc=$?

@@ -29,6 +29,9 @@
 #define MAGCAL_INSTANCES_SCALAR(EXT, S)                                                          \
   EXT template class ScatterAccumulator<S>;                                                      \
   EXT template class PlaneSolver<S>;                                                             \
+  EXT template void PlaneSolver<S>::lambda_batch<double>(const Eigen::Vector3d*, S*, int, bool*) \
+      const;                                                                                     \
+  EXT template bool is_real_ellipsoid<S>(const Vector10<S>&);                                    \
   EXT template class PaperFitness<S>;                                                            \
   EXT template Result<PlaneSolution<S>> solve_plane_reference<S>(const ConditionedScatter<S>&,  \
                                                                  const Plane<S>&);              \

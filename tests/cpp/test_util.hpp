@@ -17,51 +17,9 @@
 
 #include "synthetic.hpp"
 
-// The heavy solver templates are instantiated once, in the instances_*.test.cpp
-// files; every other test file only declares them (at -O3 each file that
-// instantiated the fit entry points itself would cost ~30 s of compile time).
-//
-// The fit entry points, for double and float (instances_double/_float):
-#define MAGCAL_TEST_INSTANCES_FIT(EXT, S)                                                       \
-  EXT template Result<ConditionedScatter<S>> condition_samples<S, Eigen::MatrixXd>(            \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&);                                              \
-  EXT template Result<FitReport<S>> fit_plane<S, Eigen::MatrixXd>(                             \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&, const Plane<S>&, const FitSettings&);          \
-  EXT template Result<FitReport<S>> fit_ga<S, Eigen::MatrixXd>(                                \
-      const Eigen::MatrixBase<Eigen::MatrixXd>&, const GaSettings&, const FitSettings&);
-// Double only, called directly by the tests (instances_double):
-#define MAGCAL_TEST_INSTANCES_DOUBLE(EXT)                                                       \
-  EXT template Result<FitReport<double>> fit_plane<double>(                                    \
-      const ConditionedScatter<double>&, const Plane<double>&, const FitSettings&);             \
-  EXT template Result<FitReport<double>> fit_ga<double>(                                       \
-      const ConditionedScatter<double>&, const GaSettings&, const FitSettings&);                \
-  EXT template Result<PlaneSolution<double>> solve_plane_reference<double>(                    \
-      const ConditionedScatter<double>&, const Plane<double>&);                                \
-  EXT template Result<Calibration<double>> ellipsoid_to_calibration<double>(                   \
-      const Vector10<double>&, double);                                                        \
-  EXT template NormStats<double> norm_stats<double, Eigen::MatrixXd>(                          \
-      const Calibration<double>&, const Eigen::MatrixBase<Eigen::MatrixXd>&);                  \
-  EXT template class ScatterAccumulator<double>;
-// The plane solver, the fitness and the GA on it (instances_solver):
-#define MAGCAL_TEST_INSTANCES_SOLVER(EXT)                                                       \
-  EXT template class PlaneSolver<double>;                                                      \
-  EXT template void PlaneSolver<double>::lambda_batch<double>(const Eigen::Vector3d*, double*, \
-                                                              int, bool*) const;               \
-  EXT template bool is_real_ellipsoid<double>(const Vector10<double>&);                        \
-  EXT template class PaperFitness<double>;                                                     \
-  EXT template Result<GaResult> run_ga<PaperFitness<double>, SerialBackend>(                   \
-      const PaperFitness<double>&, const GaSettings&, const SerialBackend&);                   \
-  EXT template Result<GaResult> run_ga<PaperFitness<double>, OmpBackend>(                      \
-      const PaperFitness<double>&, const GaSettings&, const OmpBackend&);                      \
-  EXT template Result<GaResult> run_ga<PaperFitness<double>>(const PaperFitness<double>&,      \
-                                                              const GaSettings&);
-
-namespace magcal {
-MAGCAL_TEST_INSTANCES_FIT(extern, double)
-MAGCAL_TEST_INSTANCES_FIT(extern, float)
-MAGCAL_TEST_INSTANCES_DOUBLE(extern)
-MAGCAL_TEST_INSTANCES_SOLVER(extern)
-}  // namespace magcal
+// The fit entry points come compiled from magcal::instances (linked by the
+// test targets: MAGCAL_EXTERN_INSTANCES makes magcal.hpp declare them
+// extern), so each test file compiles in seconds.
 
 namespace magcal_test {
 

@@ -5,15 +5,12 @@
 #    built with ASan and UBSan.
 set(_fuzz_dir ${CMAKE_CURRENT_SOURCE_DIR})
 
-# The replay links the method instantiations the test runner compiles
-# anyway (magcal_method_instances, tests/CMakeLists.txt), so fuzz_entry.cpp
-# itself is cheap, and it runs in the sanitizer build too.
+# The replay links the compiled instances the test runner links anyway
+# (magcal::instances), so fuzz_entry.cpp itself is cheap, and it runs in the
+# sanitizer build too (whose instances are built with the sanitizers).
 if(MAGCAL_BUILD_TESTS)
-  add_executable(magcal_fuzz_replay fuzz_replay.cpp fuzz_entry.cpp
-    $<TARGET_OBJECTS:magcal_method_instances>)
-  target_link_libraries(magcal_fuzz_replay PRIVATE magcal_dev)
-  target_compile_definitions(magcal_fuzz_replay PRIVATE MAGCAL_FUZZ_SHARED_INSTANCES=1)
-  target_include_directories(magcal_fuzz_replay PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)
+  add_executable(magcal_fuzz_replay fuzz_replay.cpp fuzz_entry.cpp)
+  target_link_libraries(magcal_fuzz_replay PRIVATE magcal_instances magcal_dev)
   add_test(NAME fuzz_corpus_replay COMMAND magcal_fuzz_replay ${_fuzz_dir}/corpus)
 endif()
 

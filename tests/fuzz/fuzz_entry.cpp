@@ -23,13 +23,10 @@
 #include <cstring>
 #include <limits>
 
+// The corpus replay links magcal::instances (MAGCAL_EXTERN_INSTANCES: the
+// fits are declared extern by magcal.hpp); the libFuzzer target compiles
+// them here, with its coverage instrumentation.
 #include <magcal/magcal.hpp>
-#ifdef MAGCAL_FUZZ_SHARED_INSTANCES
-// The corpus replay links the instantiations of the test runner
-// (tests/cpp/instances_*.test.cpp) instead of compiling its own.
-#include "methods_instances.hpp"
-#include "test_util.hpp"
-#endif
 
 namespace magcal_fuzz {
 namespace {

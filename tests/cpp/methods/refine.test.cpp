@@ -12,7 +12,7 @@
 #include <magcal/quality/uncertainty.hpp>
 
 #include "catch.hpp"
-#include "methods_instances.hpp"
+#include "test_util.hpp"
 #include "methods_util.hpp"
 #include "synthetic.hpp"
 
@@ -401,7 +401,7 @@ TEST_CASE("auto's noise-frame choice can be turned off", "[methods]") {
   // condition, above the default polish gate here (docs/methods.md, "auto"),
   // so the gate is widened as a float user would.
   // (Computed in float from the double samples: the instantiation the test
-  // runner shares, methods_instances.hpp.)
+  // runner shares: magcal::instances.)
   AutoSettings wide;
   wide.polish_agreement = 1e-3;
   const auto af = run_auto<float>(c.X, wide);

@@ -16,7 +16,7 @@
 #include <magcal/methods/registry.hpp>
 
 #include "catch.hpp"
-#include "methods_instances.hpp"
+#include "test_util.hpp"
 #include "methods_util.hpp"
 #include "synthetic.hpp"
 

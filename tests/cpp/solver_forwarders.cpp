@@ -1,10 +1,8 @@
-// Explicit instantiations of PlaneSolver<double>, PaperFitness<double> and
-// run_ga on it (declared extern in test_util.hpp).
+// Out-of-line forwarders of test_util.hpp for the PlaneSolver / PaperFitness
+// members that go through the vectorised plane kernel (GCC inlines, and so
+// recompiles, in-class members despite magcal::instances' extern template
+// declarations): the kernel is compiled here once for the whole suite.
 #include "test_util.hpp"
-
-namespace magcal {
-MAGCAL_TEST_INSTANCES_SOLVER()
-}  // namespace magcal
 
 namespace magcal_test {
 double solver_lambda(const magcal::PlaneSolver<double>& s, const Eigen::Vector3d& normal) {

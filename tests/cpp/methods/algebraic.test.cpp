@@ -8,7 +8,7 @@
 #include <magcal/methods/li_griffiths.hpp>
 
 #include "catch.hpp"
-#include "methods_instances.hpp"
+#include "test_util.hpp"
 #include "methods_util.hpp"
 #include "synthetic.hpp"
 

@@ -14,7 +14,6 @@
 #include <magcal/methods/registry.hpp>
 
 #include "catch.hpp"
-#include "methods_instances.hpp"
 #include "methods_util.hpp"
 #include "synthetic.hpp"
 #include "test_util.hpp"

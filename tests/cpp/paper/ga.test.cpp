@@ -303,7 +303,7 @@ TEST_CASE("fit_ga with GaSettings::fast() and the full paper preset", "[ga][pape
   const auto c = tumble(0.01, 2000, 10);
   const auto fast = magcal::fit_ga<double>(c.X, GaSettings::fast());
   REQUIRE(fast.ok());
-  const double u = 0.01 / std::sqrt(2000.0);  // tolerances as in plane_fit.test.cpp
+  const double u = 0.01 / std::sqrt(2000.0);  // tolerances as in plane_solver.test.cpp
   CHECK((fast->calibration.b - c.b).norm() < 12 * u);
   CHECK((fast->calibration.H() - c.H()).norm() < 42 * u + 30 * 1e-4);
   // Table 1: 400 generations of 600 (240 600 fitness evaluations); the fast

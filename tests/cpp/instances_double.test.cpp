@@ -1,8 +1,0 @@
-// Explicit instantiations of the fit entry points for double (declared
-// extern in test_util.hpp so that each other test file compiles fast).
-#include "test_util.hpp"
-
-namespace magcal {
-MAGCAL_TEST_INSTANCES_FIT(, double)
-MAGCAL_TEST_INSTANCES_DOUBLE()
-}  // namespace magcal
