@@ -1,9 +1,10 @@
 // Calibrates a magnetometer log (CSV of mx,my,mz) with any method of
 // fit_method (default: the paper's GA), prints the calibration and the
 // verdict of its diagnostics.
-//   magcal_calibrate FILE.csv [--method NAME] [--field F] [--exact]
-// --exact prints b, G and the verdict with every digit (%.17g), for the test
-// that C++ and Python give the same calibration (tests/python).
+//   magcal_calibrate [--method NAME] [--field F] [--exact] FILE.csv
+// --exact prints b, G (row-major, one line) and the verdict with every digit
+// (%.17g), for the test that C++ and Python give the same calibration
+// (tests/python/test_one_vocabulary.py).
 #include <magcal/magcal.hpp>
 
 #include <chrono>
@@ -17,14 +18,17 @@
 namespace {
 
 int usage(const char* argv0) {
-  std::fprintf(stderr, "usage: %s FILE.csv [--method NAME] [--field F] [--exact]\n", argv0);
+  std::fprintf(stderr, "usage: %s [--method NAME] [--field F] [--exact] FILE.csv\n", argv0);
   return 2;
 }
 
 void print_exact(const magcal::MethodFit<double>& fit) {
   const auto& c = fit.calibration;
   std::printf("b %.17g %.17g %.17g\n", c.b[0], c.b[1], c.b[2]);
-  for (int r = 0; r < 3; ++r) std::printf("G %.17g %.17g %.17g\n", c.G(r, 0), c.G(r, 1), c.G(r, 2));
+  std::printf("G");
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k) std::printf(" %.17g", c.G(r, k));
+  std::printf("\n");
   if (fit.diagnostics) {
     std::printf("verdict %s\n", magcal::name_of(fit.diagnostics->verdict));
     std::printf("warns %d\n", fit.diagnostics->warns() ? 1 : 0);
@@ -62,24 +66,26 @@ void print_report(const Eigen::MatrixXd& X, const magcal::MethodFit<double>& fit
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2) return usage(argv[0]);
-  std::string method = "ga";
+  std::string method = "ga", file;
   magcal::MethodSettings set;
   bool exact = false;
-  for (int i = 2; i < argc; ++i) {
+  for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--method") && i + 1 < argc) {
       method = argv[++i];
     } else if (!std::strcmp(argv[i], "--field") && i + 1 < argc) {
       set.fit.field = std::atof(argv[++i]);
     } else if (!std::strcmp(argv[i], "--exact")) {
       exact = true;
+    } else if (argv[i][0] != '-' && file.empty()) {
+      file = argv[i];
     } else {
       return usage(argv[0]);
     }
   }
+  if (file.empty()) return usage(argv[0]);
   Eigen::MatrixXd X;
   std::string err;
-  if (!read_xyz_csv(argv[1], X, err)) {
+  if (!read_xyz_csv(file, X, err)) {
     std::fprintf(stderr, "magcal: %s\n", err.c_str());
     return 1;
   }

@@ -26,6 +26,10 @@ namespace magcal {
 #if MAGCAL_INSTANCE_M == 0
 MAGCAL_INSTANCES_SCALAR(, MAGCAL_INSTANCE_S)
 #else
+// The scatter-level instances (the plane solver, the GA) are compiled in
+// their own units: a sample-level unit only declares them.
+MAGCAL_INSTANCES_SCALAR(extern, double)
+MAGCAL_INSTANCES_SCALAR(extern, float)
 MAGCAL_INSTANCES_SAMPLES(, MAGCAL_INSTANCE_S, MAGCAL_INSTANCE_MATRIX)
 #endif
 }  // namespace magcal

@@ -194,7 +194,7 @@ def _cpp_calibration(binary: str, X: np.ndarray, method: str, tmp_path: Path):
     path = tmp_path / f"{method}.csv"
     np.savetxt(path, X, fmt="%.17g", delimiter=",", header="mx,my,mz", comments="")
     assert np.array_equal(np.loadtxt(path, delimiter=",", skiprows=1), X)  # the same doubles
-    run = subprocess.run([binary, "--method", method, str(path)], capture_output=True, text=True, timeout=300)
+    run = subprocess.run([binary, "--method", method, "--exact", str(path)], capture_output=True, text=True, timeout=300)
     lines = {ln.split()[0]: ln.split()[1:] for ln in run.stdout.splitlines() if ln.strip()}
     assert run.returncode == 0 and "G" in lines and "b" in lines, (run.returncode, run.stdout, run.stderr)
     G = np.array([float(v) for v in lines["G"]]).reshape(3, 3)
