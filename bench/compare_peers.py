@@ -420,6 +420,11 @@ def median(v: List[float]) -> float:
 
 def methods(de_maxiter: int, de_popsize: int, seed: int) -> List[Method]:
     def mc(method: str, **opts):
+        # The fit alone, like the peers, which do not judge theirs: magcal's
+        # default diagnostics (verdict, predicted heading error) cost ~12 ms
+        # more per fit (docs/benchmarks.md, "End-to-end fits").
+        opts.setdefault("diagnose", False)
+
         def run(x):
             c = magcal.fit(x, method, **opts)
             return magcal_cal(c), {"evaluations": float(c.diagnostics.get("ga_evaluations", 0))}
