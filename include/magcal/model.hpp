@@ -4,17 +4,54 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <cmath>
+#include <limits>
 
 #include "magcal/common.hpp"
+#include "magcal/detail/jacobi.hpp"
 #include "magcal/result.hpp"
 
 namespace magcal {
 
+/// The symmetric positive-definite square root S of the symmetric positive
+/// definite H (S S = S^T S = H; only H's upper triangle is read): V diag(sqrt
+/// w) V^T from the Jacobi eigen-decomposition H = V diag(w) V^T. No heap, no
+/// exceptions. For a G with G^T G = H it is the positive factor of the polar
+/// decomposition G = Q S (Q orthogonal). An eigenvalue that is not positive
+/// (H not positive definite) gives a non-finite or singular S, which callers
+/// check.
+template <class Scalar>
+Matrix3<Scalar> symmetric_root(const Matrix3<Scalar>& H) {
+  Vector3<Scalar> w = Vector3<Scalar>::Zero();
+  Matrix3<Scalar> V = Matrix3<Scalar>::Identity();
+  detail::jacobi_eigen<Scalar, 3>(H, w, &V);
+  Vector3<Scalar> r;
+  for (int i = 0; i < 3; ++i)
+    r[i] = w[i] >= 0 ? std::sqrt(w[i]) : std::numeric_limits<Scalar>::quiet_NaN();
+  Matrix3<Scalar> S = V * r.asDiagonal() * V.transpose();
+  return (S + S.transpose()) / 2;  // exactly symmetric
+}
+
+/// The upper-triangular Cholesky factor U of the symmetric positive-definite
+/// H (U^T U = H, positive diagonal); NaN if H is not positive definite.
+template <class Scalar>
+Matrix3<Scalar> triangular_root(const Matrix3<Scalar>& H) {
+  Eigen::LLT<Matrix3<Scalar>> llt(H);
+  if (llt.info() != Eigen::Success)
+    return Matrix3<Scalar>::Constant(std::numeric_limits<Scalar>::quiet_NaN());
+  return Matrix3<Scalar>(llt.matrixU());
+}
+
 /// A magnetometer calibration m_n = G (m_b - b)  (Eq. 2 inverted, G = K^-1).
 ///
-/// `G` is upper triangular. It is scaled so that a calibrated sample has norm
-/// `field` (1 unless the caller asks for another value, e.g. 48.5 uT).
-/// G is K^-1 only up to a rotation: Eq. 4 sees only H = G^T G.
+/// `G` as every fit returns it is symmetric positive definite: the symmetric
+/// square root of H = G^T G (the positive factor of the polar decomposition of
+/// K^-1), scaled so that a calibrated sample has norm `field` (1 unless the
+/// caller asks for another value, e.g. 48.5 uT). The data (Eq. 4) determine
+/// only H, i.e. G up to a rotation; the symmetric root adds none, so for a
+/// symmetric soft iron K (no rotation in the distortion, the usual physical
+/// case) it is K^-1 itself and apply() returns vectors in the sensor's axes.
+/// triangular() gives the upper-triangular Cholesky factor (magcal's G before
+/// format version 2), which rotates the output (docs/heading.md).
 template <class Scalar>
 struct Calibration {
   Matrix3<Scalar> G = Matrix3<Scalar>::Identity();
@@ -41,6 +78,22 @@ struct Calibration {
 
   /// H = G^T G, the quadratic form of Eq. 4 (scaled by field^2).
   Matrix3<Scalar> H() const { return G.transpose() * G; }
+
+  /// The same calibration (same H, b, field) with G the symmetric
+  /// positive-definite root of H: the form every fit returns.
+  Calibration symmetric() const {
+    Calibration c = *this;
+    c.G = symmetric_root<Scalar>(H());
+    return c;
+  }
+  /// The same calibration with G the upper-triangular Cholesky factor of H
+  /// (positive diagonal): calibrated vectors rotated by the rotation Q with
+  /// triangular().G = Q symmetric().G, which depends only on H's shape.
+  Calibration triangular() const {
+    Calibration c = *this;
+    c.G = triangular_root<Scalar>(H());
+    return c;
+  }
 
   /// Rescales the calibrated output to a new field strength.
   Calibration rescaled(Scalar new_field) const {
@@ -88,7 +141,9 @@ Vector10<Scalar> calibration_to_coefficients(const Calibration<Scalar>& c) {
 
 /// Converts ellipsoid coefficients k (Eq. 7/12) to a calibration
 /// (Eq. 4-6): H from Eq. 5, b_m = -1/2 H^-1 [h i j]^T (Eq. 6),
-/// r^2 = b^T H b - l, G = field * chol(H / r^2) (upper triangular).
+/// r^2 = b^T H b - l, G = field * sqrt(H / r^2), the symmetric
+/// positive-definite root (symmetric_root; Calibration::triangular() gives
+/// the Cholesky factor instead).
 ///
 /// k and -k describe the same surface; k is flipped when trace(H) < 0.
 /// Refuses (ErrorCode::not_ellipsoid) a k whose H is not positive definite
@@ -119,7 +174,7 @@ Result<Calibration<Scalar>> ellipsoid_to_calibration(const Vector10<Scalar>& k_i
   if (!(r2 > 0) || !std::isfinite(r2))
     return make_error(ErrorCode::not_ellipsoid, "r^2 = b^T H b - l is not positive");
   Calibration<Scalar> c;
-  c.G = (L.transpose() * (field / std::sqrt(r2))).template triangularView<Eigen::Upper>();
+  c.G = symmetric_root<Scalar>(H) * (field / std::sqrt(r2));
   c.b = b;
   c.field = field;
   // field / radius can overflow (a radius near the type's underflow, a huge

@@ -3,6 +3,7 @@
 #include "test_util.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 
 using magcal::Calibration;
 using magcal::ErrorCode;
@@ -111,17 +112,19 @@ TEST_CASE("ellipsoid_to_calibration recovers G and b from a known (H, b)", "[mod
     const auto cal = magcal::ellipsoid_to_calibration<double>(k, field);
     REQUIRE(cal.ok());
     const Eigen::Matrix3d& G = cal->G;
-    CHECK(G(1, 0) == 0.0);
-    CHECK(G(2, 0) == 0.0);
-    CHECK(G(2, 1) == 0.0);
-    CHECK(G.diagonal().minCoeff() > 0);  // chol(.) has a positive diagonal
+    CHECK(G == G.transpose());  // the symmetric root
     const Eigen::Matrix3d want = H / r2 * field * field;
     CHECK(magcal_test::rel(Eigen::Matrix3d(G.transpose() * G), want) < 1e-12);
     CHECK((cal->b - b).norm() < 1e-12 * (1 + b.norm()));
     CHECK(cal->field == field);
-    // G is the unique upper-triangular Cholesky factor of the target H.
+    // G is the unique symmetric positive-definite root of the target H
+    // (checked against Eigen's own eigen-solver), and triangular() its
+    // unique upper-triangular Cholesky factor.
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(want);
+    REQUIRE(es.eigenvalues().minCoeff() > 0);
+    CHECK(magcal_test::rel(G, Eigen::Matrix3d(es.operatorSqrt())) < 1e-12);
     const Eigen::Matrix3d U = Eigen::LLT<Eigen::Matrix3d>(want).matrixU();
-    CHECK(magcal_test::rel(G, U) < 1e-12);
+    CHECK(magcal_test::rel(cal->triangular().G, U) < 1e-12);
     // Points on the ellipsoid calibrate to norm `field`.
     Eigen::LLT<Eigen::Matrix3d> llt(H);
     const Eigen::Vector3d dir = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
@@ -154,7 +157,11 @@ TEST_CASE("calibration_to_coefficients round-trips through ellipsoid_to_calibrat
   CHECK(std::abs(k.dot(magcal::design_vector<double>(x)) - direct) < 1e-12);
   const auto back = magcal::ellipsoid_to_calibration<double>(k, 3.0);
   REQUIRE(back.ok());
-  CHECK(magcal_test::rel(back->G, c.G) < 1e-13);
+  // c.G is upper triangular with a positive diagonal, so it is the Cholesky
+  // factor of H; the fit returns the symmetric root of the same H.
+  CHECK(magcal_test::rel(back->triangular().G, c.G) < 1e-13);
+  CHECK(magcal_test::rel(back->H(), c.H()) < 1e-13);
+  CHECK(magcal_test::rel(back->G, c.symmetric().G) < 1e-13);
   CHECK(magcal_test::rel(back->b, c.b) < 1e-13);
   // rescaled changes G only, proportionally.
   const Calibration<double> r = c.rescaled(6.0);

@@ -32,7 +32,9 @@ struct Calibration2D {
   Eigen::Matrix<Scalar, 3, 2> basis = Eigen::Matrix<Scalar, 3, 2>::Identity();
   Vector3<Scalar> normal = Vector3<Scalar>(0, 0, 1);  ///< u x v: the rotation axis
   int axis = 2;  ///< the sensor axis closest to the rotation axis (0 x, 1 y, 2 z)
-  Matrix2<Scalar> G = Matrix2<Scalar>::Identity();  ///< upper triangular
+  /// Symmetric positive definite: the symmetric root of the ellipse's H2
+  /// (as Calibration::G; before Python format version 2 upper triangular).
+  Matrix2<Scalar> G = Matrix2<Scalar>::Identity();
   Vector2<Scalar> b = Vector2<Scalar>::Zero();      ///< centre in (u, v) coordinates
   Scalar field = 1;
   Scalar thickness = 0;  ///< RMS distance of the samples from the plane (input units)
@@ -61,7 +63,9 @@ struct Calibration2D {
 ///     E v + F subject to 4AC - B^2 = 1, solved like li_griffiths.hpp (Schur
 ///     complement onto (A, B, C), then the 3x3 pencil) on conditioned
 ///     coordinates;
-///  3. G = field chol(H2 / r^2) with H2 = [[A, B/2], [B/2, C]], the centre
+///  3. G = field sqrt(H2 / r^2), the symmetric positive-definite root
+///     (sqrt(A) = (A + sqrt(det A) I) / sqrt(tr A + 2 sqrt(det A)) for 2 x 2),
+///     with H2 = [[A, B/2], [B/2, C]], the centre
 ///     b = -H2^-1 (D, E) / 2 and r^2 = b^T H2 b - F.
 /// Fails (degenerate) if the samples lie on a line or repeat one point.
 template <class Scalar, class Derived>
@@ -147,9 +151,16 @@ Result<Calibration2D<Scalar>> fit_reduced_2d(const Eigen::MatrixBase<Derived>& X
   const Scalar r2 = bc.dot(H2 * bc) - f0;
   if (!(r2 > 0) || !std::isfinite(r2))
     return make_error(ErrorCode::not_ellipsoid, "the fitted conic is not a real ellipse");
+  // Symmetric root of the positive-definite 2 x 2 H2 (closed form: by
+  // Cayley-Hamilton, S^2 = tr(S) S - det(S) I with det S = sqrt(det H2) and
+  // tr S = sqrt(tr H2 + 2 det S)); sqrt(det H2) from the Cholesky pivots.
   const Matrix2<Scalar> U = llt.matrixU();
-  cal.G = U * (field * s / std::sqrt(r2));
-  cal.G(1, 0) = 0;
+  const Scalar sd = U(0, 0) * U(1, 1);
+  Matrix2<Scalar> root = H2;
+  root.diagonal().array() += sd;
+  root /= std::sqrt(H2.trace() + 2 * sd);
+  root(1, 0) = root(0, 1);
+  cal.G = root * (field * s / std::sqrt(r2));
   cal.b = bc / s;
   return cal;
 }

@@ -117,7 +117,7 @@ struct RefineProblem {
   Vector9<Scalar> g = Vector9<Scalar>::Zero();
 };
 
-/// Rows of the upper-triangular G with a negative diagonal are flipped (same
+/// Rows of the upper-triangular U with a negative diagonal are flipped (same
 /// ||G (x - b)||).
 template <class Scalar>
 void positive_diagonal(Vector9<Scalar>& th) {
@@ -217,8 +217,10 @@ bool refine_iterate(const Eigen::MatrixBase<Derived>& X, const RefineSettings& s
   return converged;
 }
 
-/// p back in input units: b = c + b_c / s, G = F s U; r = r_c / s; the
-/// normal matrix rescaled to the input-unit parameters.
+/// p back in input units: b = c + b_c / s, G = sqrt((F s U)^T (F s U)) (the
+/// symmetric root of the triangular F s U); r = r_c / s; the normal matrix
+/// rescaled to the input-unit parameters (still of the triangular U,
+/// calibration_parameters order).
 template <class Scalar>
 Result<RefineResult<Scalar>> refine_result(RefineProblem<Scalar>& p, std::int64_t n, int passes,
                                            bool converged) {
@@ -230,7 +232,9 @@ Result<RefineResult<Scalar>> refine_result(RefineProblem<Scalar>& p, std::int64_
   Vector9<Scalar> t = Vector9<Scalar>::Zero();
   t.template head<3>() = p.c + p.theta.template head<3>() / s;
   t.template tail<6>() = p.theta.template tail<6>() * (F * s);
-  res.calibration = parameters_to_calibration<Scalar>(t, F);
+  // Internally upper triangular; handed back as the symmetric root (the
+  // calibrated frame of docs/heading.md). normal stays in theta's order.
+  res.calibration = parameters_to_calibration<Scalar>(t, F).symmetric();
   Vector9<Scalar> Dr = Vector9<Scalar>::Ones();
   Dr.template tail<6>().setConstant(Scalar(1) / (F * s * s));
   res.normal = Dr.asDiagonal() * p.A * Dr.asDiagonal();
@@ -246,7 +250,8 @@ Result<RefineResult<Scalar>> refine_result(RefineProblem<Scalar>& p, std::int64_
 }  // namespace detail
 
 /// Levenberg-Marquardt (Marquardt's diagonal scaling, Nielsen's damping
-/// update) over theta = (b, upper-triangular G), 9 parameters, minimising the
+/// update) over theta = (b, U), U the upper-triangular factor of H = G^T G
+/// (calibration_parameters), 9 parameters, minimising the
 /// sum of squared Sampson distances (sampson_residual; the default),
 /// orthogonal distances (orthogonal_residual) or calibrated-frame distances
 /// (calibrated_residual; RefineSettings::distance), all in raw sensor units,
@@ -254,7 +259,8 @@ Result<RefineResult<Scalar>> refine_result(RefineProblem<Scalar>& p, std::int64_
 /// conditioned internally (centred on the start's b, scaled by a power of two
 /// to a unit radius) so that float works as well as double; every pass
 /// accumulates fixed-size 9x9 normal equations, with no heap allocation per
-/// iteration. The rows of G keep a positive diagonal. Stages:
+/// iteration. The rows of U keep a positive diagonal; the calibration
+/// returned has G = sqrt(U^T U), the symmetric root (model.hpp). Stages:
 /// detail::refine_setup, refine_iterate, refine_result.
 template <class Scalar, class Derived>
 Result<RefineResult<Scalar>> refine(const Eigen::MatrixBase<Derived>& X,
@@ -271,8 +277,9 @@ Result<RefineResult<Scalar>> refine(const Eigen::MatrixBase<Derived>& X,
 /// pass of the normal equations (the same code as refine()'s), returned as a
 /// RefineResult with iterations = 0 and converged = false: the cost and
 /// sigma2 = cost / (N - 9) of `set.distance` there, and the Gauss-Newton
-/// normal matrix at it (calibration_parameters order; a G that is not upper
-/// triangular is taken as chol(G^T G)). `calibration` is returned as given.
+/// normal matrix at it (calibration_parameters order: a G that is not upper
+/// triangular, e.g. a fit's symmetric G, is taken as chol(G^T G)).
+/// `calibration` is returned as given.
 /// Used by diagnose() to judge a calibration that was not refined.
 template <class Scalar, class Derived>
 Result<RefineResult<Scalar>> evaluate_refinement(const Eigen::MatrixBase<Derived>& X,

@@ -15,9 +15,11 @@
 namespace magcal {
 
 /// The 9 parameters of a calibration as the refinement sees them:
-/// theta = [b_x b_y b_z G00 G01 G02 G11 G12 G22] (G upper triangular).
-/// A G that is not upper triangular is first replaced by chol(G^T G), which
-/// calibrates identically up to a rotation.
+/// theta = [b_x b_y b_z U00 U01 U02 U11 U12 U22], U the upper-triangular
+/// factor of H = G^T G (the refinement's internal parameterisation). A G that
+/// is not upper triangular (e.g. the symmetric G every fit returns) is first
+/// replaced by U = chol(G^T G) (Calibration::triangular()), which calibrates
+/// identically up to a rotation.
 template <class Scalar>
 Vector9<Scalar> calibration_parameters(const Calibration<Scalar>& c) {
   Matrix3<Scalar> U = c.G;
@@ -30,7 +32,9 @@ Vector9<Scalar> calibration_parameters(const Calibration<Scalar>& c) {
   return t;
 }
 
-/// Inverse of calibration_parameters.
+/// Inverse of calibration_parameters: a calibration with the upper-triangular
+/// G = U of theta. Call .symmetric() on it for the form the fits return
+/// (refine() and calibration_uncertainty do).
 template <class Scalar>
 Calibration<Scalar> parameters_to_calibration(const Vector9<Scalar>& t, Scalar field) {
   Calibration<Scalar> c;

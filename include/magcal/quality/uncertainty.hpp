@@ -27,6 +27,22 @@ struct HeadingTestSettings {
   double inclination_deg = 60;  ///< dip of the Earth field below the horizon
 };
 
+/// Whether heading_rms_error removes a constant rotation between the
+/// estimate's calibrated frame and the true body frame before scoring.
+enum class HeadingAlignment : int {
+  /// the nearest rotation (Kabsch) aligning est's calibrated vectors with the
+  /// true ones is removed: only bias and shape errors remain
+  rotation = 0,
+  /// none: the heading of est.apply(x) as a user computes it, frame included
+  none = 1,
+};
+
+template <>
+struct EnumNames<HeadingAlignment> {
+  static constexpr EnumName<HeadingAlignment> table[] = {{HeadingAlignment::rotation, "rotation"},
+                                                         {HeadingAlignment::none, "none"}};
+};
+
 namespace detail {
 
 /// Rotation nearest (Frobenius) to B = sum a_i b_i^T, i.e. the Q maximising
@@ -88,23 +104,31 @@ void for_each_test_attitude(const HeadingTestSettings& set, Scalar field, F&& f)
 
 /// RMS heading error (degrees) of the calibration `est` when the sensor's
 /// true calibration is `truth` (any G, e.g. K^-1 of a simulation), over the
-/// test attitudes. The raw sample of an attitude is x = truth.G^-1 m + truth.b;
-/// `est` calibrates it, and the constant rotation between est's and the
-/// true body frame is removed first (the nearest rotation aligning the
-/// calibrated vectors with the true ones): a magnetometer alone cannot
-/// observe it (only H = G^T G is determined, Eq. 4), and in practice it is
-/// the magnetometer-to-accelerometer alignment. Bias and shape errors remain.
+/// test attitudes. The raw sample of an attitude is x = truth.G^-1 m + truth.b
+/// and `est` calibrates it. With HeadingAlignment::none the heading of
+/// est.apply(x) is compared with the true one as is: the frame est's G puts
+/// the output in counts (a fit's symmetric G adds no rotation; its
+/// triangular() factor does, docs/heading.md). With HeadingAlignment::rotation
+/// (the default) the constant rotation between est's and the true body
+/// frame is removed first (the nearest rotation aligning the calibrated
+/// vectors with the true ones): a magnetometer alone cannot observe it (only
+/// H = G^T G is determined, Eq. 4), and in practice it is also where the
+/// magnetometer-to-accelerometer alignment goes. Bias and shape errors remain.
 template <class Scalar>
 Scalar heading_rms_error(const Calibration<Scalar>& est, const Calibration<Scalar>& truth,
-                         const HeadingTestSettings& set = {}) {
+                         const HeadingTestSettings& set = {},
+                         HeadingAlignment alignment = HeadingAlignment::rotation) {
   const Matrix3<Scalar> Ginv = truth.G.inverse();
   const Scalar F = truth.field;
-  Matrix3<Scalar> B = Matrix3<Scalar>::Zero();
-  detail::for_each_test_attitude<Scalar>(set, F, [&](const Vector3<Scalar>& m, const Vector3<Scalar>&) {
-    const Vector3<Scalar> x = Ginv * m + truth.b;
-    B += m * est.apply(x).transpose();
-  });
-  const Matrix3<Scalar> Q = detail::nearest_rotation<Scalar>(B);
+  Matrix3<Scalar> Q = Matrix3<Scalar>::Identity();
+  if (alignment == HeadingAlignment::rotation) {
+    Matrix3<Scalar> B = Matrix3<Scalar>::Zero();
+    detail::for_each_test_attitude<Scalar>(set, F, [&](const Vector3<Scalar>& m, const Vector3<Scalar>&) {
+      const Vector3<Scalar> x = Ginv * m + truth.b;
+      B += m * est.apply(x).transpose();
+    });
+    Q = detail::nearest_rotation<Scalar>(B);
+  }
   Scalar ss = 0;
   int n = 0;
   detail::for_each_test_attitude<Scalar>(set, F, [&](const Vector3<Scalar>& m, const Vector3<Scalar>& d) {
@@ -121,7 +145,7 @@ Scalar heading_rms_error(const Calibration<Scalar>& est, const Calibration<Scala
 template <class Scalar>
 struct CalibrationUncertainty {
   /// Covariance of calibration_parameters(calibration) (b, then the upper
-  /// triangle of G row by row), input units: sigma^2 (J^T J)^-1.
+  /// triangle of U = chol(G^T G) row by row), input units: sigma^2 (J^T J)^-1.
   Matrix9<Scalar> covariance = Matrix9<Scalar>::Zero();
   Scalar sigma = 0;  ///< noise standard deviation, sqrt(residual SS / (N - 9)), input units
   Vector3<Scalar> b_std = Vector3<Scalar>::Zero();  ///< standard deviation of b per axis
@@ -142,9 +166,15 @@ struct UncertaintySettings {
 /// Covariance of a refined calibration, sigma^2 = cost / (N - 9) and
 /// cov = sigma^2 (J^T J)^-1 (the Gauss-Newton normal matrix at the
 /// minimum), and the heading error it predicts: parameter draws
-/// theta_s ~ N(theta, cov) are each scored with heading_rms_error against
-/// the estimate itself, and the prediction is the RMS over draws. It assumes
-/// the estimate is unbiased and the noise white and isotropic.
+/// theta_s ~ N(theta, cov) (the refinement's triangular parameters) are each
+/// turned into the calibration a fit would return, the symmetric root
+/// (Calibration::symmetric()), and scored with heading_rms_error against the
+/// estimate's symmetric form WITHOUT alignment (HeadingAlignment::none), so
+/// the prediction includes the uncertainty of the calibrated frame itself;
+/// the prediction is the RMS over draws. It assumes the estimate is unbiased
+/// and the noise white and isotropic, and it cannot know a rotation between
+/// the magnetometer's and the body's axes (not observable from magnetometer
+/// data alone).
 template <class Scalar>
 CalibrationUncertainty<Scalar> calibration_uncertainty(const RefineResult<Scalar>& r,
                                                        const UncertaintySettings& set = {}) {
@@ -168,14 +198,16 @@ CalibrationUncertainty<Scalar> calibration_uncertainty(const RefineResult<Scalar
   u.b_std = u.covariance.diagonal().template head<3>().cwiseSqrt();
   if (set.draws < 1) return u;
   const Vector9<Scalar> th = calibration_parameters(r.calibration);
+  const Calibration<Scalar> est = r.calibration.symmetric();
   Scalar ss = 0;
   for (int s = 0; s < set.draws; ++s) {
     detail::Rng rng(set.seed, 0xC0FFEEull, static_cast<std::uint64_t>(s));
     Vector9<Scalar> z = Vector9<Scalar>::Zero();
     for (int i = 0; i < 9; ++i) z[i] = static_cast<Scalar>(rng.normal());
     const Calibration<Scalar> cs =
-        parameters_to_calibration<Scalar>(Vector9<Scalar>(th + L * z), r.calibration.field);
-    const Scalar e = heading_rms_error(cs, r.calibration, set.heading);
+        parameters_to_calibration<Scalar>(Vector9<Scalar>(th + L * z), r.calibration.field)
+            .symmetric();
+    const Scalar e = heading_rms_error(cs, est, set.heading, HeadingAlignment::none);
     ss += e * e;
   }
   u.heading_rms_deg = std::sqrt(ss / static_cast<Scalar>(set.draws));

@@ -126,7 +126,16 @@ TEST_CASE("refinement works in float and with a field scale", "[methods]") {
   const auto rf = refine(c.X, lg->calibration.cast<float>());
   REQUIRE(rd.ok());
   REQUIRE(rf.ok());
-  CHECK((rf->calibration.b.cast<double>() - rd->calibration.b).norm() < 1e-4);
+  // +-20 deg of tilt leaves b_z poorly determined (standard error 0.064
+  // here): the float cost cannot resolve the valley floor along it, and where
+  // float stops depends on the start's last bits (a start perturbed by 1e-6
+  // moves it by up to 1e-3; the symmetric start's float Cholesky does the
+  // same). Float agrees with double to within 3 % of the standard error.
+  const auto ud = calibration_uncertainty(rd.value());
+  REQUIRE(ud.determined);
+  CHECK((rf->calibration.b.cast<double>() - rd->calibration.b).cwiseQuotient(ud.b_std).cwiseAbs().maxCoeff() <
+        0.03);
+  CHECK((rf->calibration.b.cast<double>() - rd->calibration.b).head<2>().norm() < 2e-4);
   const auto r48 = refine(c.X, lg->calibration.rescaled(48.5));
   REQUIRE(r48.ok());
   CHECK((r48->calibration.b - rd->calibration.b).norm() < 1e-8);
@@ -462,7 +471,7 @@ TEST_CASE("heading error removes the unobservable rotation only", "[methods]") {
 
 TEST_CASE("predicted heading error matches the measured one within 1.5x", "[methods]") {
   for (const Coverage cov : {Coverage::full, Coverage::cap}) {
-    double measured = 0, predicted = 0;
+    double measured = 0, predicted = 0, aligned = 0;
     const int seeds = 12;
     for (int s = 0; s < seeds; ++s) {
       const auto c = make(cov, 1000, 0.01, 300 + static_cast<std::uint64_t>(s), 90);
@@ -472,13 +481,19 @@ TEST_CASE("predicted heading error matches the measured one within 1.5x", "[meth
       REQUIRE(r.ok());
       const auto u = calibration_uncertainty(r.value());
       REQUIRE(u.determined);
-      const double m = heading_rms_error(r->calibration, methods_test::truth(c));
+      // The prediction scores draws of the symmetric G unaligned; so is the
+      // measurement, against the symmetric root of the true H (default_K is
+      // not symmetric: its own rotation is not observable, Eq. 4).
+      const double m = heading_rms_error(r->calibration, methods_test::truth(c).symmetric(),
+                                         HeadingTestSettings{}, HeadingAlignment::none);
+      aligned += std::pow(heading_rms_error(r->calibration, methods_test::truth(c)), 2);
       measured += m * m;
       predicted += u.heading_rms_deg * u.heading_rms_deg;
       CHECK(u.sigma == Approx(0.01).epsilon(0.1));
     }
     const double ratio = std::sqrt(measured / predicted);
-    INFO("coverage " << static_cast<int>(cov) << ": measured / predicted = " << ratio);
+    INFO("coverage " << static_cast<int>(cov) << ": measured / predicted = " << ratio
+                     << ", aligned measured / predicted = " << std::sqrt(aligned / predicted));
     CHECK(ratio < 1.5);
     CHECK(ratio > 1 / 1.5);
   }
