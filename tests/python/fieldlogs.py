@@ -430,6 +430,7 @@ def synthetic_log(
     extra: Sequence[Callable[..., Tuple[np.ndarray, np.ndarray]]] = (),
     quantised: bool = True,
     radius: float = 1000.0,
+    offset: Tuple[float, float] = (0.2, 0.6),
     rate_hz: float = 50.0,
 ) -> Log:
     """A log of n samples in counts (radius ~1000, |b| 0.2-0.6 radius) on the given path.
@@ -441,7 +442,7 @@ def synthetic_log(
     (e.g. drift on top of AR(1) noise).
     """
     rng = np.random.default_rng(seed)
-    T = (symmetric_truth if truth == "symmetric" else general_truth)(rng, max_ratio=max_ratio, radius=radius)
+    T = (symmetric_truth if truth == "symmetric" else general_truth)(rng, max_ratio=max_ratio, radius=radius, offset=offset)
     if path == "tumble":
         m = body_field(tumble(rng, n, rate_hz=rate_hz))
     elif path == "vehicle":
@@ -916,6 +917,9 @@ def _cases() -> List[Case]:
     c.append(Case("real + motor disturbance", "real-corrupt", _real_any(lambda name, seed: real_corrupted_log(name, body_disturbance, seed)),
                   "shared full tumbles, body-fixed field 20 % of the field over a contiguous 30 % in log order",
                   "non-good verdict, or aligned heading <= 1 deg", dict(ROBUST_FITS)))
+    c.append(Case("cap, near-spherical sensor", "coverage", _synth(path="cap", max_ratio=1.05, offset=(0.5, 2.0)),
+                  "field directions within 60-70 deg of one axis, axis ratio <= 1.05, |b| 0.5-2 radii (a factory-calibrated IMU turned through a few cells)",
+                  "auto <= 1.1x the better of sphere and full", dict(CUT_FITS)))
     for kind, text in (("hemisphere", "one hemisphere"), ("cap", "a 60-70 deg cap"), ("circles", "three orthogonal circles (+-4 deg)"),
                        ("band", "+-20 deg vehicle band")):
         c.append(Case(f"real cut: {kind}", "real", _real_maker(kind), f"shared full tumbles cut to {text} of the full fit's calibrated directions",
