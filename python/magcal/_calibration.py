@@ -15,7 +15,28 @@ from ._diagnostics import ResultView, as_dict
 
 #: Marks a dict made by Calibration.to_dict().
 FORMAT = "magcal.calibration"
-FORMAT_VERSION = 1
+#: 2: magcal's fits return G as the symmetric positive-definite root of
+#: H = G^T G (output in the sensor's own axes); version 1 files hold the
+#: upper-triangular Cholesky factor. Any version is read and applied with the
+#: G it holds (docs/heading.md, "The calibrated frame").
+FORMAT_VERSION = 2
+
+
+def _symmetric_root(H: np.ndarray) -> np.ndarray:
+    """The symmetric positive-definite root of H (as C++ magcal::symmetric_root)."""
+    w, V = np.linalg.eigh(H)
+    if not w.min() > 0:
+        raise ValueError("G^T G is not positive definite: G is singular")
+    S = (V * np.sqrt(w)) @ V.T
+    return (S + S.T) / 2
+
+
+def _triangular_root(H: np.ndarray) -> np.ndarray:
+    """The upper-triangular Cholesky factor of H (as C++ magcal::triangular_root)."""
+    try:
+        return np.triu(np.linalg.cholesky(H).T)
+    except np.linalg.LinAlgError:
+        raise ValueError("G^T G is not positive definite: G is singular") from None
 
 
 def _finite_array(value: Any, name: str, shape: tuple) -> np.ndarray:
@@ -61,9 +82,13 @@ class Calibration:
     Parameters
     ----------
     G : array_like, shape (3, 3)
-        Soft-iron correction; magcal's fits return it upper triangular (G is
-        K^-1 of the paper's Eq. 2 only up to a rotation: the data determine
-        ``H = G^T G``).
+        Soft-iron correction; magcal's fits return it symmetric positive
+        definite, the symmetric root of ``H = G^T G``, so that ``apply``
+        returns vectors in the sensor's own axes. The data determine only
+        ``H`` (the paper's Eq. 4-6), i.e. K^-1 of Eq. 2 up to a rotation; the
+        symmetric root adds none (``triangular()`` gives the Cholesky factor,
+        which rotates the output; docs/heading.md). Any G is applied as
+        given.
     b : array_like, shape (3,)
         Hard-iron offset, in the units of the raw samples.
     field : float
@@ -171,6 +196,33 @@ class Calibration:
         """G^T G, the quadratic form of the raw ellipsoid (Eq. 4), scaled by field^2."""
         return self._G.T @ self._G
 
+    @property
+    def G_triangular(self) -> np.ndarray:
+        """(3, 3) float64: the upper-triangular Cholesky factor U of H
+        (``U^T U = G^T G``, positive diagonal), magcal's G before format
+        version 2. ``U (raw - b)`` has the right norm but is rotated away from
+        the sensor's axes by a rotation that depends on H's shape."""
+        U = _triangular_root(self.H)
+        U.setflags(write=False)
+        return U
+
+    def _with_G(self, G: np.ndarray) -> "Calibration":
+        cal = Calibration(G, self._b, self._field, self._method, self._diagnostics)
+        cal._result = self._result
+        return cal
+
+    def triangular(self) -> "Calibration":
+        """The same calibration (same H, b, field, method, diagnostics) with
+        G = ``G_triangular`` (C++ ``Calibration::triangular()``)."""
+        return self._with_G(self.G_triangular)
+
+    def symmetric(self) -> "Calibration":
+        """The same calibration with G the symmetric positive-definite root of
+        H: the form magcal's fits return (C++ ``Calibration::symmetric()``);
+        use it to bring a version 1 file's triangular G into the sensor's
+        axes."""
+        return self._with_G(_symmetric_root(self.H))
+
     def apply(self, samples: Any) -> np.ndarray:
         """Calibrates raw samples: ``G (m - b)`` for each row (C++, without the GIL).
 
@@ -207,6 +259,10 @@ class Calibration:
     def from_dict(cls, data: Mapping[str, Any]) -> "Calibration":
         """Rebuilds a Calibration from ``to_dict()``'s output.
 
+        Files of an older format version are read too; their G is kept as
+        written (a version 1 file holds the upper-triangular factor: call
+        ``symmetric()`` for the sensor-axes frame of version 2).
+
         Raises
         ------
         ValueError
@@ -221,7 +277,7 @@ class Calibration:
             raise ValueError(f"not a magcal calibration: format is {fmt!r}, expected {FORMAT!r}")
         version = data.get("version", FORMAT_VERSION)
         if not isinstance(version, int) or isinstance(version, bool) or not 1 <= version <= FORMAT_VERSION:
-            raise ValueError(f"unsupported calibration version {version!r} (this magcal reads {FORMAT_VERSION})")
+            raise ValueError(f"unsupported calibration version {version!r} (this magcal reads 1 to {FORMAT_VERSION})")
         missing = [k for k in ("G", "b", "field", "method") if k not in data]
         if missing:
             raise ValueError(f"calibration is missing field(s): {', '.join(map(repr, missing))}")

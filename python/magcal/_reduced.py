@@ -35,7 +35,9 @@ class Calibration2D:
     axis : int
         The sensor axis closest to the rotation axis (0 x, 1 y, 2 z).
     G : ndarray (2, 2)
-        Upper triangular.
+        Symmetric positive definite: the symmetric root of the ellipse's
+        quadratic form, like Calibration.G (it was upper triangular before
+        the calibration format version 2).
     b : ndarray (2,)
         Centre of the ellipse in (u, v) coordinates.
     field : float

@@ -38,7 +38,7 @@ def test_plane_calibration_round_trip(noisy):
 def test_to_dict_layout(cal):
     d = cal.to_dict()
     assert {"G", "b", "field", "method", "diagnostics"} <= set(d)
-    assert d["format"] == "magcal.calibration" and d["version"] == 1
+    assert d["format"] == "magcal.calibration" and d["version"] == 2
     assert isinstance(d["G"], list) and len(d["G"]) == 3 and all(len(r) == 3 for r in d["G"])
     assert all(type(v) is float for r in d["G"] for v in r)
     assert d["method"] == "ga" and d["field"] == 48.5
@@ -53,6 +53,35 @@ def minimal(cal):
 def test_from_dict_minimal(cal):
     c = Calibration.from_dict(minimal(cal))
     assert np.array_equal(c.G, cal.G) and c.diagnostics == {}
+
+
+def test_version_1_file_is_applied_as_given(cal):
+    """Version 1 files hold the upper-triangular G; they still load, and apply
+    with that G (the output rotated as it was); symmetric() brings them into
+    the sensor's axes, the form version 2 files hold."""
+    U = cal.G_triangular
+    assert np.all(np.tril(U, -1) == 0) and np.all(np.diag(U) > 0)
+    d = dict(minimal(cal), G=U.tolist(), version=1)
+    old = Calibration.from_dict(json.loads(json.dumps(d)))
+    assert np.array_equal(old.G, U)
+    x = np.array([[30.0, -12.0, 51.0], [-44.0, 20.0, 3.0]])
+    assert np.allclose(old.apply(x), (x - cal.b) @ U.T, rtol=0, atol=1e-12)
+    assert not np.allclose(old.apply(x), cal.apply(x), atol=1e-3)  # a different frame
+    assert np.allclose(np.linalg.norm(old.apply(x), axis=1), np.linalg.norm(cal.apply(x), axis=1), rtol=1e-12)
+    assert np.allclose(old.symmetric().G, cal.G, rtol=0, atol=1e-12 * np.abs(cal.G).max())
+    assert cal.to_dict()["version"] == 2
+
+
+def test_symmetric_and_triangular_forms(cal):
+    assert np.array_equal(cal.G, cal.G.T)  # what the fits return
+    assert np.all(np.linalg.eigvalsh(cal.G) > 0)
+    t = cal.triangular()
+    assert np.array_equal(t.G, cal.G_triangular) and np.array_equal(t.b, cal.b)
+    assert t.field == cal.field and t.method == cal.method and t.diagnostics == cal.diagnostics
+    assert np.allclose(t.H, cal.H, rtol=1e-13, atol=0)
+    assert np.allclose(t.symmetric().G, cal.G, rtol=0, atol=1e-13 * np.abs(cal.G).max())
+    with pytest.raises(ValueError, match="not positive definite"):
+        Calibration(np.diag([1.0, 1.0, 0.0]), np.zeros(3)).triangular()
 
 
 @pytest.mark.parametrize("missing", ["G", "b", "field", "method"])
