@@ -23,7 +23,7 @@ void bind_results(py::module_& m, const std::string& sfx) {
 
   py::class_<Calibration<S>> cal(m, name("Calibration").c_str(),
                                  "calibrated = G (raw - b), |calibrated| = field (magcal::Calibration).");
-  cal.def_readonly("G", &Calibration<S>::G, "Upper-triangular 3x3 soft-iron matrix.")
+  cal.def_readonly("G", &Calibration<S>::G, "Symmetric positive-definite 3x3 soft-iron matrix.")
       .def_readonly("b", &Calibration<S>::b, "Hard-iron offset, input units.")
       .def_readonly("field", &Calibration<S>::field, "Norm of a calibrated sample.");
   struct_protocol(cal);
