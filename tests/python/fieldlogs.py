@@ -661,6 +661,9 @@ def heading_errors(G: np.ndarray, b: np.ndarray, truth: Truth, **attitudes: Any)
     (magcal's heading_rms_error, which the predicted figure is built from).
     rotation_deg: the angle of that Q."""
     m, down = test_attitudes(truth.field, **attitudes)
+    if not (np.all(np.isfinite(G)) and np.all(np.isfinite(b))):
+        nan = float("nan")
+        return {"unaligned": nan, "aligned": nan, "rotation_deg": nan}
     est = (truth.raw(m) - np.asarray(b, float)) @ np.asarray(G, float).T
     h0 = heading_deg(m, down)
     un = wrap180(heading_deg(est, down) - h0)
@@ -738,12 +741,20 @@ def has_key_like(*fragments: str) -> bool:
     return any(f in k for k in keys for f in fragments)
 
 
+@functools.lru_cache(maxsize=None)
 def symmetric_frame() -> bool:
-    """Helper A's frame change: the triangular factor is kept under a name
-    containing 'triangular' (Calibration attribute), G is then symmetric."""
+    """The frame change of issue 13: auto returns G symmetric (the symmetric
+    root of H), or Calibration has the triangular factor under a name
+    containing 'triangular'."""
     import magcal
 
-    return any("triangular" in n.lower() for n in dir(magcal.Calibration))
+    if any("triangular" in n.lower() for n in dir(magcal.Calibration)):
+        return True
+    log = synthetic_log(12345, n=300, truth="general")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        G = np.asarray(magcal.fit(log.X).G)
+    return bool(np.allclose(G, G.T, rtol=0, atol=1e-9 * np.abs(G).max()) and abs(G[1, 0]) > 1e-6 * np.abs(G).max())
 
 
 # ------------------------------------------------------------------ one run
