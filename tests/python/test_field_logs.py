@@ -359,3 +359,23 @@ def test_real_cut_auto_not_worse_than_better_model(kind):
         assert a.heading_aligned <= 1.1 * best + 0.02, (log.info["recording"], a.heading_aligned, s.heading_aligned, f.heading_aligned)
         checked += 1
     assert checked >= 2
+
+
+# ------------------------------------------------------------ the bench script
+
+
+def test_bench_script_quick(tmp_path, capsys):
+    """bench/field_logs.py --quick runs end to end and writes its JSON."""
+    import json
+    import runpy
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "bench" / "field_logs.py"
+    main = runpy.run_path(str(script), run_name="field_logs_bench")["main"]
+    out = tmp_path / "fl.json"
+    assert main(["--quick", "--runs", "1", "--case", "spikes", "--case", "turntable", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "### spikes 5 %" in text and "## Summary (auto)" in text
+    data = json.loads(out.read_text())
+    assert {"spikes 5 %", "turntable, z noise 3x"} <= {r["case"] for r in data["runs"]}
+    assert all(r["heading_aligned"] is None or r["heading_aligned"] >= 0 for r in data["runs"])
