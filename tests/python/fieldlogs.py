@@ -718,6 +718,11 @@ def has_option(name: str) -> bool:
     return name in fit_options()
 
 
+def has_option_like(*fragments: str) -> bool:
+    """Whether some fit() option contains one of the fragments."""
+    return any(f in o for o in fit_options() for f in fragments)
+
+
 def has_method(name: str) -> bool:
     import magcal
 

@@ -29,7 +29,7 @@ import magcal
 # fragments (their exact names are the lead's).
 
 HAS_OUTLIERS = fl.has_option("outliers") and "outlier_rows" in fl.diagnostic_keys()
-HAS_SEGMENTS = fl.has_key_like("segment")  # consistency over log order
+HAS_SEGMENTS = fl.has_key_like("segment") or fl.has_option_like("segment")  # consistency over log order
 HAS_CLIPPED = "clipped" in fl.diagnostic_keys()
 HAS_CORRELATION = fl.has_key_like("effective", "autocorr", "ess_", "_ess")
 HAS_MODEL_CHOICE = fl.has_method("diagonal")
