@@ -660,11 +660,22 @@ def heading_errors(G: np.ndarray, b: np.ndarray, truth: Truth, **attitudes: Any)
     aligned: the rotation Q nearest to aligning est with m removed first
     (magcal's heading_rms_error, which the predicted figure is built from).
     rotation_deg: the angle of that Q."""
-    m, down = test_attitudes(truth.field, **attitudes)
     if not (np.all(np.isfinite(G)) and np.all(np.isfinite(b))):
         nan = float("nan")
         return {"unaligned": nan, "aligned": nan, "rotation_deg": nan}
-    est = (truth.raw(m) - np.asarray(b, float)) @ np.asarray(G, float).T
+    G = np.asarray(G, float)
+    b = np.asarray(b, float)
+    return heading_errors_of(lambda x: (x - b) @ G.T, truth, **attitudes)
+
+
+def heading_errors_of(apply: Callable[[np.ndarray], np.ndarray], truth: Truth, **attitudes: Any) -> Dict[str, float]:
+    """heading_errors for any calibration function raw -> calibrated, e.g. a
+    Calibration's apply (what a user gets)."""
+    m, down = test_attitudes(truth.field, **attitudes)
+    est = np.asarray(apply(truth.raw(m)), float)
+    if not np.all(np.isfinite(est)):
+        nan = float("nan")
+        return {"unaligned": nan, "aligned": nan, "rotation_deg": nan}
     h0 = heading_deg(m, down)
     un = wrap180(heading_deg(est, down) - h0)
     Q = nearest_rotation(m.T @ est)
@@ -810,7 +821,7 @@ def fit_and_score(case: str, label: str, log: Log, method: str = "auto", options
                        False, dt, error=f"{type(e).__name__}: {e}", info=log.info)
     dt = time.perf_counter() - t0
     warned = any(issubclass(x.category, magcal.CalibrationWarning) for x in w)
-    h = heading_errors(cal.G, cal.b, log.truth)
+    h = heading_errors_of(cal.apply, log.truth)  # what cal.apply() gives a user
     n_out = diag(cal, "outliers", None)
     return Run(
         case=case,

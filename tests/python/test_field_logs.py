@@ -101,6 +101,17 @@ def test_heading_metric_against_known_calibrations():
     assert tri["unaligned"] > 0.1 and tri["rotation_deg"] > 0.1
 
 
+def test_heading_metric_through_apply():
+    """Scoring cal.apply() and scoring G (x - b) are the same thing."""
+    log = fl.synthetic_log(7, truth="general")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cal = magcal.fit(log.X)
+    a = fl.heading_errors_of(cal.apply, log.truth)
+    b = fl.heading_errors(cal.G, cal.b, log.truth)
+    assert all(abs(a[k] - b[k]) < 1e-9 for k in a)
+
+
 def test_truths():
     rng = np.random.default_rng(1)
     for _ in range(20):
