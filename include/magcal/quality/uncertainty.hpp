@@ -120,21 +120,23 @@ Scalar heading_rms_error(const Calibration<Scalar>& est, const Calibration<Scala
                          HeadingAlignment alignment = HeadingAlignment::rotation) {
   const Matrix3<Scalar> Ginv = truth.G.inverse();
   const Scalar F = truth.field;
+  using V3 = Vector3<Scalar>;
   Matrix3<Scalar> Q = Matrix3<Scalar>::Identity();
   if (alignment == HeadingAlignment::rotation) {
     Matrix3<Scalar> B = Matrix3<Scalar>::Zero();
-    detail::for_each_test_attitude<Scalar>(set, F, [&](const Vector3<Scalar>& m, const Vector3<Scalar>&) {
-      const Vector3<Scalar> x = Ginv * m + truth.b;
+    detail::for_each_test_attitude<Scalar>(set, F, [&](const V3& m, const V3&) {
+      const V3 x = Ginv * m + truth.b;
       B += m * est.apply(x).transpose();
     });
     Q = detail::nearest_rotation<Scalar>(B);
   }
   Scalar ss = 0;
   int n = 0;
-  detail::for_each_test_attitude<Scalar>(set, F, [&](const Vector3<Scalar>& m, const Vector3<Scalar>& d) {
-    const Vector3<Scalar> x = Ginv * m + truth.b;
-    const Vector3<Scalar> mh = Q * est.apply(x);
-    const Scalar e = detail::wrap180(heading_from_down<Scalar>(mh, d) - heading_from_down<Scalar>(m, d));
+  detail::for_each_test_attitude<Scalar>(set, F, [&](const V3& m, const V3& d) {
+    const V3 x = Ginv * m + truth.b;
+    const V3 mh = Q * est.apply(x);
+    const Scalar e =
+        detail::wrap180(heading_from_down<Scalar>(mh, d) - heading_from_down<Scalar>(m, d));
     ss += e * e;
     ++n;
   });

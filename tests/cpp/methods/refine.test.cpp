@@ -133,9 +133,9 @@ TEST_CASE("refinement works in float and with a field scale", "[methods]") {
   // same). Float agrees with double to within 3 % of the standard error.
   const auto ud = calibration_uncertainty(rd.value());
   REQUIRE(ud.determined);
-  CHECK((rf->calibration.b.cast<double>() - rd->calibration.b).cwiseQuotient(ud.b_std).cwiseAbs().maxCoeff() <
-        0.03);
-  CHECK((rf->calibration.b.cast<double>() - rd->calibration.b).head<2>().norm() < 2e-4);
+  const Eigen::Vector3d db = rf->calibration.b.cast<double>() - rd->calibration.b;
+  CHECK(db.cwiseQuotient(ud.b_std).cwiseAbs().maxCoeff() < 0.03);
+  CHECK(db.head<2>().norm() < 2e-4);
   const auto r48 = refine(c.X, lg->calibration.rescaled(48.5));
   REQUIRE(r48.ok());
   CHECK((r48->calibration.b - rd->calibration.b).norm() < 1e-8);
