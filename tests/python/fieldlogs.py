@@ -873,16 +873,21 @@ PLAIN_FITS = {"auto": ("auto", {}), "sphere": ("sphere", {})}
 
 
 def full_fit() -> Tuple[str, Dict[str, Any]]:
-    """The full 10-parameter fit: auto with its model forced to the full
-    ellipsoid where an option for that exists (an option named model /
-    auto_model / fit_model taking "full"), else auto itself (until auto
-    chooses its model, auto *is* the full fit)."""
+    """The full 10-parameter fit: auto with its model choice turned off where
+    an option for that exists (choose_parameters=False, AutoSettings'
+    name; or an option model / auto_model / fit_model taking "full"); where
+    auto chooses its model without such an option, ALS refined geometrically
+    (method "als", refine=True); else auto itself (until auto chooses its
+    model, auto *is* the full fit)."""
     try:
         import magcal
         from magcal._fit import settings_from_options
     except ImportError:
         return ("auto", {})
     opts = magcal.fit_options()
+    for name in ("choose_parameters", "auto_choose_parameters"):
+        if name in opts:
+            return ("auto", {name: False})
     for name in ("model", "auto_model", "fit_model", "models"):
         if name in opts:
             try:
@@ -890,6 +895,10 @@ def full_fit() -> Tuple[str, Dict[str, Any]]:
             except (TypeError, ValueError):
                 continue
             return ("auto", {name: "full"})
+    if "diagonal" in magcal.methods() and "refine" in opts:
+        # auto chooses its model but cannot be told not to: the full
+        # ellipsoid refined geometrically from the ALS start instead.
+        return ("als", {"refine": True})
     return ("auto", {})
 
 
