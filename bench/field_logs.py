@@ -76,6 +76,15 @@ def fmt(x: float, nd: int = 2) -> str:
     return f"{x:.{nd}f}"
 
 
+def case_group(runs: List[fl.Run]) -> str:
+    """The group of the runs' case (the whole real recordings are scored
+    against a fit of themselves: no predicted / actual there)."""
+    try:
+        return fl.case(runs[0].case).group
+    except (IndexError, KeyError):
+        return ""
+
+
 def med(v: List[float]) -> float:
     v = [x for x in v if x is not None and math.isfinite(x)]
     return float(np.median(v)) if v else float("nan")
@@ -148,7 +157,8 @@ def print_case(res: Dict[str, Any]) -> None:
             continue
         al = [r.heading_aligned for r in runs]
         un = [r.heading_unaligned for r in runs]
-        ratio = [r.predicted / r.heading_aligned for r in runs if r.heading_aligned > MIN_ACTUAL and math.isfinite(r.predicted)]
+        ratio = [] if case_group(runs) == "real-clean" else [
+            r.predicted / r.heading_aligned for r in runs if r.heading_aligned > MIN_ACTUAL and math.isfinite(r.predicted)]
         rec = [r.recall for r in runs]
         rec_s = "n/a" if not any(math.isfinite(x) for x in rec) else f"{fmt(med(rec))} ({fmt(lowest(rec))})"
         errors = sum(r.verdict == "error" for r in runs)
@@ -181,7 +191,8 @@ def summary(results: List[Dict[str, Any]]) -> None:
             continue
         al = [r.heading_aligned for r in runs]
         un = [r.heading_unaligned for r in runs]
-        ratio = [r.predicted / r.heading_aligned for r in runs if r.heading_aligned > MIN_ACTUAL and math.isfinite(r.predicted)]
+        ratio = [] if case_group(runs) == "real-clean" else [
+            r.predicted / r.heading_aligned for r in runs if r.heading_aligned > MIN_ACTUAL and math.isfinite(r.predicted)]
         ng = sum(r.verdict != "good" for r in runs)
         dg = sum(r.verdict == "degenerate" for r in runs)
         rec = med([r.recall for r in runs])
