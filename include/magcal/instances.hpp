@@ -71,6 +71,8 @@
                                                      const FitSettings&);                        \
   EXT template Result<FitReport<S>> fit_sphere<S, M>(const Eigen::MatrixBase<M>&,                \
                                                      const FitSettings&);                        \
+  EXT template Result<FitReport<S>> fit_diagonal<S, M>(const Eigen::MatrixBase<M>&,              \
+                                                       const FitSettings&);                      \
   EXT template Result<FitReport<S>> fit_li_griffiths<S, M>(const Eigen::MatrixBase<M>&,          \
                                                            const FitSettings&);                  \
   EXT template Result<FitReport<S>> fit_als<S, M>(const Eigen::MatrixBase<M>&,                   \

@@ -210,6 +210,13 @@ Options options(Bytes& in) {
   m.als.max_evaluations = in.u8() % 64;
   m.refinement.max_iterations = in.u8() % 24;
   m.quality = (in.u8() & 1) ? magcal::PlaneQuality::sampson : magcal::PlaneQuality::norm_spread;
+  // The outlier stage (robust.hpp): on by default, its settings fuzzed.
+  const std::uint8_t r = in.u8();
+  m.outliers = (r & 1) ? magcal::OutlierMode::none : magcal::OutlierMode::automatic;
+  m.robust.detect_disturbances = (r & 2) != 0;
+  m.robust.detect_clipping = (r & 4) == 0;
+  m.robust.threshold = (r & 8) ? in.u8() / 16.0 : 0.0;
+  m.robust.subsets = in.u8() % 100;
   return o;
 }
 

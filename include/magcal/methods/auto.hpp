@@ -6,18 +6,24 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <limits>
 #include <optional>
 #include <utility>
+#include <vector>
 
 #include "magcal/detail/jacobi.hpp"
 #include "magcal/methods/als.hpp"
+#include "magcal/methods/diagonal.hpp"
 #include "magcal/methods/li_griffiths.hpp"
 #include "magcal/methods/noise_frame.hpp"
 #include "magcal/methods/refine.hpp"
+#include "magcal/methods/robust.hpp"
 #include "magcal/methods/sphere.hpp"
 #include "magcal/quality/coverage.hpp"
 #include "magcal/quality/diagnostics.hpp"
+#include "magcal/quality/uncertainty.hpp"
 #include "magcal/report.hpp"
 #include "magcal/result.hpp"
 #include "magcal/scatter.hpp"
@@ -75,6 +81,26 @@ struct AutoSettings {
   /// data (docs/methods.md: at z > 0, 5 % of the benchmark's sensor-noise
   /// runs switched, some with several times the heading error).
   double noise_frame_z = 1.96;
+  /// Where the calibrated directions do not cover the sphere (fewer than
+  /// diagnostics.min_cells cells or flatness below diagnostics.min_flatness),
+  /// choose the model the samples support among hard iron only (4
+  /// parameters), the axis-aligned ellipsoid (6) and the full one (9) by the
+  /// smallest predicted heading error (detail::choose_parameters: each
+  /// model's variance plus its squared bias against the full fit, Hausman's
+  /// correction); AutoFit::model says which.
+  bool choose_parameters = true;
+  /// Parameter draws of each model's heading variance in that choice.
+  int model_draws = 64;
+  /// Calibrated directions flatter than this (a band: a vehicle tilting
+  /// less than about +-8 deg) are not compared: see choose_parameters.
+  double model_min_flatness = 0.12;
+  /// A simpler model replaces the full one only when its predicted RMS
+  /// heading error is below this fraction of the full model's (measured on
+  /// the shared recordings cut to partial coverage, docs/methods.md).
+  double model_margin = 0.5;
+  /// Groups of the interleaved jackknife of each model's variance in that
+  /// choice (each group one refit; below 2: linearised variances only).
+  int model_jackknife = 6;
   /// Judge the result as the last stage (diagnose(), AutoFit::diagnostics).
   bool diagnose = true;
   DiagnosticsSettings diagnostics;  ///< the verdict's thresholds
@@ -86,6 +112,8 @@ enum class AutoModel : int {
   single_ellipse,  ///< Li-Griffiths: the samples trace one ellipse (single_ellipse_thickness)
   algebraic,       ///< no refinement succeeded: ALS, else Li-Griffiths, unrefined
   sphere,          ///< nothing else succeeded: the sphere fit
+  hard_iron,       ///< the samples support hard iron only (AutoSettings::choose_parameters)
+  axis_aligned,    ///< they support the axis-aligned ellipsoid (fit_diagonal), not the cross terms
 };
 
 template <>
@@ -93,10 +121,13 @@ struct EnumNames<AutoModel> {
   static constexpr EnumName<AutoModel> table[] = {{AutoModel::refined, "refined"},
                                                   {AutoModel::single_ellipse, "single_ellipse"},
                                                   {AutoModel::algebraic, "algebraic"},
-                                                  {AutoModel::sphere, "sphere"}};
+                                                  {AutoModel::sphere, "sphere"},
+                                                  {AutoModel::hard_iron, "hard_iron"},
+                                                  {AutoModel::axis_aligned, "axis_aligned"}};
 };
 
-/// "refined", "single_ellipse", "algebraic", "sphere": name_of.
+/// "refined", "single_ellipse", "algebraic", "sphere", "hard_iron",
+/// "axis_aligned": name_of.
 inline const char* auto_model_name(AutoModel m) { return name_of(m); }
 
 /// The start of the calibration run_auto reported (AutoFit::start).
@@ -136,6 +167,8 @@ struct AutoFit {
   std::optional<Calibration<Scalar>> li_griffiths;  ///< the Li-Griffiths start
   std::optional<Calibration<Scalar>> als;           ///< the ALS start
   Scalar noise_sigma = 0;  ///< the ALS noise estimate, input units (0 if ALS failed)
+  /// The sensor noise the caller gave (AlsSettings::noise_sigma), 0 if none.
+  Scalar known_noise = 0;
   /// Out-of-plane RMS spread of the samples (cloud_shape), input units.
   Scalar thickness = 0;
   /// The start the reported calibration came from: of the chosen refinement
@@ -160,6 +193,12 @@ struct AutoFit {
   AutoModel model = AutoModel::refined;
   const char* model_reason = "";
   ConditionedScatter<Scalar> scatter;
+  /// The predicted RMS heading error (deg) of each model the samples were
+  /// compared under (AutoSettings::choose_parameters): hard iron only,
+  /// axis-aligned, full; NaN where not compared.
+  Scalar model_heading_deg[3] = {std::numeric_limits<Scalar>::quiet_NaN(),
+                                 std::numeric_limits<Scalar>::quiet_NaN(),
+                                 std::numeric_limits<Scalar>::quiet_NaN()};
   /// The last stage's verdict (AutoSettings::diagnose): of the refinement
   /// when there is one, else of the reported calibration.
   std::optional<Diagnostics<Scalar>> diagnostics;
@@ -187,6 +226,7 @@ Error condition_and_start(const Eigen::MatrixBase<Derived>& X, const AutoSetting
   const auto cs = condition_samples<Scalar>(X);
   if (!cs) return cs.error();
   out.scatter = cs.value();
+  if (set.als.noise_sigma > 0) out.known_noise = static_cast<Scalar>(set.als.noise_sigma);
   out.thickness = cloud_shape(cs.value()).thickness;
   const Scalar field = static_cast<Scalar>(set.fit.field);
   const auto als = solve_als(cs.value(), set.als);
@@ -375,6 +415,210 @@ Error choose_model(const AutoSettings& set, const AutoStarts<Scalar>& st, AutoFi
 
 }  // namespace detail
 
+template <class Scalar, class Derived>
+Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const AutoSettings& set = {});
+
+namespace detail {
+
+/// RMS heading error (deg) of parameter draws of the subspace theta =
+/// theta_0 + T p of the refinement's triangular parameters (T: 9 x P, the
+/// model's parameters p), p ~ N(0, sigma2 (T^T A T)^-1) with A the normal
+/// matrix at the model's calibration `ev`, each draw's symmetric root scored
+/// against `ev`'s calibration without alignment; NaN if T^T A T is singular.
+template <class Scalar, int P>
+Scalar subspace_heading_sd(const RefineResult<Scalar>& ev, const Eigen::Matrix<Scalar, 9, P>& T,
+                           Scalar sigma2, const UncertaintySettings& us, int draws) {
+  using MP = Eigen::Matrix<Scalar, P, P>;
+  const MP A = T.transpose() * ev.normal * T;
+  Eigen::Matrix<Scalar, P, 1> dsc = A.diagonal().cwiseMax(Scalar(0)).cwiseSqrt();
+  if (!(dsc.minCoeff() > 0) || !A.allFinite()) return std::numeric_limits<Scalar>::quiet_NaN();
+  const MP An = dsc.cwiseInverse().asDiagonal() * A * dsc.cwiseInverse().asDiagonal();
+  Eigen::Matrix<Scalar, P, 1> w;
+  MP V = MP::Identity();
+  if (jacobi_eigen<Scalar, P>(An, w, &V) < 0 || !(w[0] > Scalar(1e3) * Constants<Scalar>::eps() * w[P - 1]))
+    return std::numeric_limits<Scalar>::quiet_NaN();
+  Eigen::Matrix<Scalar, 9, P> L = T * dsc.cwiseInverse().asDiagonal() * V;
+  for (int i = 0; i < P; ++i) L.col(i) *= std::sqrt(sigma2 / w[i]);
+  const Vector9<Scalar> th = calibration_parameters(ev.calibration);
+  const Calibration<Scalar> est = ev.calibration.symmetric();
+  Scalar ss = 0;
+  for (int d = 0; d < draws; ++d) {
+    Rng rng(us.seed, 0x40DE1ull, static_cast<std::uint64_t>(d));
+    Eigen::Matrix<Scalar, P, 1> z;
+    for (int i = 0; i < P; ++i) z[i] = static_cast<Scalar>(rng.normal());
+    const Calibration<Scalar> c =
+        parameters_to_calibration<Scalar>(Vector9<Scalar>(th + L * z), ev.calibration.field).symmetric();
+    const Scalar e = heading_rms_error(c, est, us.heading, HeadingAlignment::none);
+    ss += e * e;
+  }
+  return std::sqrt(ss / static_cast<Scalar>(draws > 0 ? draws : 1));
+}
+
+/// Stage 7: the model the samples support (AutoSettings::choose_parameters).
+/// Only where the calibrated directions miss part of the sphere, and are
+/// not a thin band (model_min_flatness); compared over the tilts the log
+/// covers. For each
+/// model m (hard iron only: the sphere fit; axis-aligned: fit_diagonal;
+/// full: the refinement) the predicted mean squared heading error is
+/// MSE_m = s_m^2 + max(0, h_m^2 - (s_9^2 - s_m^2)), s_m the heading standard
+/// deviation of its own parameters (subspace_heading_sd with the full
+/// model's noise, times sqrt(tau) for correlated residuals), h_m the RMS
+/// heading difference between it and the full fit: E[h^2] = bias^2 +
+/// s_9^2 - s_m^2 for nested efficient estimators (Hausman 1978), so the bracket
+/// estimates the squared bias the simpler model pays. Each s_m is the larger
+/// of the linearised estimate and an interleaved jackknife's. The smallest
+/// MSE wins, a simpler model only below model_margin times the full one.
+template <class Scalar, class Derived>
+void choose_parameters(const Eigen::MatrixBase<Derived>& X, const AutoSettings& set,
+                       AutoFit<Scalar>& out) {
+  if (!set.choose_parameters || out.model != AutoModel::refined || !out.refined) return;
+  const Calibration<Scalar> full = out.refined->calibration;
+  // The gate: coverage in the calibrated frame.
+  UncertaintySettings us = set.diagnostics.uncertainty;
+  const auto sp = fit_sphere(out.scatter, set.fit);
+  {
+    // Coverage is read in the full fit's frame and in the hard-iron-only
+    // one: a wrong fit can make a cap look covered in either (a full fit 42
+    // deg off; a sphere whose centre moved towards the cap), so the models
+    // are compared when either shows a gap. The band test and the tilt range
+    // are read in the hard-iron-only frame, which a wrong soft iron cannot
+    // squash.
+    const Calibration<Scalar>& frame = sp ? sp->calibration : full;
+    Diagnostics<Scalar> d, d_full;
+    measure_coverage(X, out.scatter, frame, d);
+    measure_coverage(X, out.scatter, full, d_full);
+    if (std::min(d.cells_hit, d_full.cells_hit) >= set.diagnostics.min_cells &&
+        std::min(d.flatness, d_full.flatness) >= static_cast<Scalar>(set.diagnostics.min_flatness))
+      return;
+    // A thin band (a vehicle that barely tilts) is left to the isotropic
+    // pick among equivalent refinements (pick_equivalent): the linearised and
+    // jackknife variances do not know that regularisation and overstate the
+    // full model's error there (8.6 deg predicted, 1.1 deg measured at +-5 deg).
+    if (d.flatness < static_cast<Scalar>(set.model_min_flatness)) return;
+    // The models are compared over the tilts the log covers, not beyond: a
+    // vehicle that tilts +-5 deg is judged at +-5 deg. The directions'
+    // angle to the thin axis (the yaw axis of a vehicle) varies by the tilt
+    // around its median; its 95th percentile deviation estimates the range.
+    std::vector<Scalar> ang, dev;
+    ang.reserve(static_cast<std::size_t>(X.rows()));
+    for (Eigen::Index r = 0; r < X.rows(); ++r) {
+      const Vector3<Scalar> y = frame.G * (X.row(r).transpose().template cast<Scalar>() - frame.b);
+      const Scalar n = y.norm();
+      if (n > 0) ang.push_back(std::acos(std::max(Scalar(-1), std::min(Scalar(1), y.dot(d.thin_axis) / n))));
+    }
+    std::vector<Scalar> tmp = ang;
+    const Scalar med = median_of(tmp);
+    for (const Scalar a : ang) dev.push_back(std::abs(a - med));
+    std::sort(dev.begin(), dev.end());
+    if (!dev.empty()) {
+      const Scalar t95 = dev[static_cast<std::size_t>(0.95 * static_cast<double>(dev.size() - 1))] *
+                         Scalar(57.29577951308232);
+      us.heading.max_tilt_deg = std::max(2.0, std::min(us.heading.max_tilt_deg, static_cast<double>(t95)));
+    }
+  }
+  const auto dg = fit_diagonal<Scalar>(X, set.fit);
+  RefineSettings ortho = set.refine;
+  ortho.distance = RefineDistance::orthogonal;
+  const auto ev9 = evaluate_refinement(X, full, ortho);
+  if (!ev9) return;
+  const Scalar sigma2 = ev9->sigma2;
+  Scalar rho = 0;
+  const Scalar tau = residual_tau(X, full, rho);
+  const Eigen::Matrix<Scalar, 9, 9> I9 = Eigen::Matrix<Scalar, 9, 9>::Identity();
+  const Scalar s9 = std::sqrt(tau) * subspace_heading_sd<Scalar, 9>(ev9.value(), I9, sigma2, us, set.model_draws);
+  if (!std::isfinite(s9)) return;
+  const Calibration<Scalar>* cand[2] = {sp ? &sp->calibration : nullptr, dg ? &dg->calibration : nullptr};
+  // The linearised variances miss what thin data do to a nonlinear fit:
+  // an interleaved delete-a-group jackknife (K groups, row i in group
+  // i mod K; each model refitted without one group, the full one refined
+  // from its own fit) measures it, and each model's variance is the larger
+  // of the two estimates.
+  Scalar jk[3] = {0, 0, 0};
+  bool jk_ok[3] = {cand[0] != nullptr, cand[1] != nullptr, true};
+  {
+    const int K = set.model_jackknife;
+    const Eigen::Index N = X.rows();
+    std::vector<char> mask(static_cast<std::size_t>(N), 0);
+    RowSubset<Derived> sub;
+    const HeadingTestSettings& hs = us.heading;
+    for (int k = 0; k < K && K >= 2; ++k) {
+      std::int64_t dropped = 0;
+      for (Eigen::Index i = 0; i < N; ++i) {
+        mask[static_cast<std::size_t>(i)] = static_cast<char>(i % K == k);
+        dropped += mask[static_cast<std::size_t>(i)];
+      }
+      sub.assign(X, mask, static_cast<std::int64_t>(N) - dropped);
+      const auto f = refine(sub.view(), full, ortho);
+      if (f) {
+        const Scalar h = heading_rms_error(f->calibration, full, hs, HeadingAlignment::none);
+        jk[2] += h * h;
+      } else {
+        jk_ok[2] = false;
+      }
+      if (jk_ok[0]) {
+        const auto c = fit_sphere<Scalar>(sub.view(), set.fit);
+        const Scalar h = c ? heading_rms_error(c->calibration, *cand[0], hs, HeadingAlignment::none) : Scalar(0);
+        jk[0] += h * h;
+        jk_ok[0] = c.ok();
+      }
+      if (jk_ok[1]) {
+        const auto c = fit_diagonal<Scalar>(sub.view(), set.fit);
+        const Scalar h = c ? heading_rms_error(c->calibration, *cand[1], hs, HeadingAlignment::none) : Scalar(0);
+        jk[1] += h * h;
+        jk_ok[1] = c.ok();
+      }
+    }
+    for (int m = 0; m < 3; ++m)
+      jk[m] = K >= 2 && jk_ok[m] ? std::sqrt(jk[m] * static_cast<Scalar>(K - 1) / static_cast<Scalar>(K))
+                                 : Scalar(0);
+  }
+  const Scalar s9j = std::max(s9, jk[2]);
+  out.model_heading_deg[2] = s9j;
+  Scalar best = s9j;
+  int pick = 2;
+  for (int m = 0; m < 2; ++m) {
+    if (!cand[m]) continue;
+    const auto ev = evaluate_refinement(X, *cand[m], ortho);
+    if (!ev) continue;
+    Scalar sm = 0;
+    if (m == 0) {  // b and one scale: theta = (b, u, 0, 0, u, 0, u)
+      Eigen::Matrix<Scalar, 9, 4> T = Eigen::Matrix<Scalar, 9, 4>::Zero();
+      T(0, 0) = T(1, 1) = T(2, 2) = 1;
+      T(3, 3) = T(6, 3) = T(8, 3) = 1;
+      sm = subspace_heading_sd<Scalar, 4>(ev.value(), T, sigma2, us, set.model_draws);
+    } else {  // b and the diagonal: theta = (b, u0, 0, 0, u1, 0, u2)
+      Eigen::Matrix<Scalar, 9, 6> T = Eigen::Matrix<Scalar, 9, 6>::Zero();
+      T(0, 0) = T(1, 1) = T(2, 2) = 1;
+      T(3, 3) = T(6, 4) = T(8, 5) = 1;
+      sm = subspace_heading_sd<Scalar, 6>(ev.value(), T, sigma2, us, set.model_draws);
+    }
+    if (!std::isfinite(sm)) continue;
+    sm = std::max(sm * std::sqrt(tau), jk[m]);
+    const Scalar h = heading_rms_error(*cand[m], full, us.heading, HeadingAlignment::none);
+    const Scalar bias2 = std::max(Scalar(0), h * h - (s9j * s9j - sm * sm));
+    const Scalar rmse = std::sqrt(sm * sm + bias2);
+    out.model_heading_deg[m] = rmse;
+    // A simpler model must be clearly better: its estimate is only as good
+    // as the full fit it is compared with.
+    if (rmse < static_cast<Scalar>(set.model_margin) * s9j && rmse < best) {
+      best = rmse;
+      pick = m;
+    }
+  }
+  if (pick == 2) return;
+  out.report = pick == 0 ? sp.value() : dg.value();
+  out.model = pick == 0 ? AutoModel::hard_iron : AutoModel::axis_aligned;
+  out.model_reason =
+      pick == 0 ? "the samples do not determine the soft iron: hard iron only (the sphere fit), "
+                  "whose predicted heading error (variance and bias against the full fit) is "
+                  "the smallest"
+                : "the samples do not determine the cross-axis soft iron: the axis-aligned "
+                  "ellipsoid (fit_diagonal), whose predicted heading error (variance and bias "
+                  "against the full fit) is the smallest";
+}
+
+}  // namespace detail
+
 /// What the auto pipeline learned that its judge uses: the ALS noise
 /// estimate, the chosen refinement, and the ALS and Li-Griffiths fits as
 /// alternatives.
@@ -382,6 +626,7 @@ template <class Scalar>
 DiagnoseInputs<Scalar> diagnose_inputs(const AutoFit<Scalar>& a) {
   DiagnoseInputs<Scalar> in;
   if (a.noise_sigma > 0) in.noise_sigma = a.noise_sigma;
+  if (a.known_noise > 0) in.known_noise = a.known_noise;
   in.refined = a.refined;
   in.alternatives[0] = a.als;
   in.alternatives[1] = a.li_griffiths;
@@ -396,6 +641,25 @@ DiagnoseInputs<Scalar> diagnose_inputs(const AutoFit<Scalar>& a) {
 template <class Scalar, class Derived>
 Diagnostics<Scalar> diagnose(const Eigen::MatrixBase<Derived>& X, const AutoFit<Scalar>& a,
                              const DiagnosticsSettings& set = {}) {
+  if (a.model == AutoModel::hard_iron || a.model == AutoModel::axis_aligned) {
+    // A simpler model than the refinement: judge it, and predict its error
+    // as the model choice did (variance and bias).
+    DiagnoseInputs<Scalar> in = diagnose_inputs(a);
+    in.refined.reset();
+    Diagnostics<Scalar> d = diagnose(X, a.report.calibration, in, set);
+    const Scalar h = a.model_heading_deg[a.model == AutoModel::hard_iron ? 0 : 1];
+    if (std::isfinite(h) && d.verdict != Verdict::degenerate) {
+      d.heading_rms_deg = h;
+      const std::size_t len = std::strlen(d.reason);
+      std::snprintf(d.reason + len, sizeof(d.reason) - len,
+                    "; model %s (%s): predicted heading error %.2f deg, against %.2f deg for the "
+                    "full ellipsoid",
+                    a.model == AutoModel::hard_iron ? "hard iron only" : "axis-aligned",
+                    a.model == AutoModel::hard_iron ? "4 parameters" : "6 parameters",
+                    static_cast<double>(h), static_cast<double>(a.model_heading_deg[2]));
+    }
+    return d;
+  }
   return diagnose(X, a.refined ? a.refined->calibration : a.report.calibration,
                   diagnose_inputs(a), set);
 }
@@ -437,7 +701,7 @@ Diagnostics<Scalar> diagnose(const Eigen::MatrixBase<Derived>& X, const AutoFit<
 ///     (diagnose(X, AutoFit), AutoFit::diagnostics).
 /// Chosen by measurement (bench/methods_accuracy.cpp, docs/methods.md).
 template <class Scalar, class Derived>
-Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const AutoSettings& set = {}) {
+Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const AutoSettings& set) {
   AutoFit<Scalar> out;
   detail::AutoStarts<Scalar> st;
   if (const Error e = detail::condition_and_start(X, set, out, st)) return e;
@@ -452,7 +716,8 @@ Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const Auto
     detail::choose_noise_frame(X, set, out);
   }
   if (const Error e = detail::choose_model(set, st, out)) return e;
-  // Stage 7, finish.
+  detail::choose_parameters(X, set, out);
+  // Stage 8, finish.
   detail::exact_norm_stats(out.report, X);
   if (set.diagnose) out.diagnostics = diagnose(X, out, set.diagnostics);
   return out;

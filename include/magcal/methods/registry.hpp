@@ -12,6 +12,7 @@
 
 #include "magcal/methods/als.hpp"
 #include "magcal/methods/auto.hpp"
+#include "magcal/methods/diagonal.hpp"
 #include "magcal/methods/minmax.hpp"
 #include "magcal/methods/sphere.hpp"
 #include "magcal/quality/coverage.hpp"
@@ -20,6 +21,7 @@
 #include "magcal/methods/li_griffiths.hpp"
 #include "magcal/methods/reduced2d.hpp"
 #include "magcal/methods/refine.hpp"
+#include "magcal/methods/robust.hpp"
 #include "magcal/methods/scale_free.hpp"
 #include "magcal/quality/uncertainty.hpp"
 
@@ -35,6 +37,7 @@ enum class Method : int {
   ga_scale_free,  ///< the GA with ScaleFreeFitness (methods/scale_free.hpp)
   automatic,      ///< "auto" (methods/auto.hpp)
   plane,          ///< the paper's fit on the fixed plane MethodSettings::plane (Eq. 18-21)
+  diagonal,       ///< the axis-aligned ellipsoid: hard iron and per-axis scale (methods/diagonal.hpp)
 };
 
 template <>
@@ -43,13 +46,14 @@ struct EnumNames<Method> {
       {Method::minmax, "minmax"},         {Method::sphere, "sphere"},
       {Method::li_griffiths, "li-griffiths"}, {Method::als, "als"},
       {Method::ga, "ga"},                 {Method::ga_scale_free, "ga-scale-free"},
-      {Method::automatic, "auto"},        {Method::plane, "plane"}};
+      {Method::automatic, "auto"},        {Method::plane, "plane"},
+      {Method::diagonal, "diagonal"}};
 };
 
 constexpr int kMethodCount = enum_count<Method>();
 
 /// The method's name as users write it: "minmax", "sphere", "li-griffiths",
-/// "als", "ga", "ga-scale-free", "auto", "plane" (name_of).
+/// "als", "ga", "ga-scale-free", "auto", "plane", "diagonal" (name_of).
 inline const char* method_name(Method m) { return name_of(m); }
 
 /// Parses a name of method_name(); false (and `out` untouched) if unknown.
@@ -82,6 +86,10 @@ struct MethodSettings {
   /// Judge the result (diagnose(), MethodFit::diagnostics).
   bool diagnose = true;
   DiagnosticsSettings diagnostics;         ///< the verdict's thresholds
+  /// Exclude clipped samples and gross outliers before fitting (fit_robust,
+  /// robust.hpp), whatever the method; `none` fits every finite sample.
+  OutlierMode outliers = OutlierMode::automatic;
+  OutlierSettings robust;                  ///< the outlier stage's thresholds
 };
 
 /// Former name of MethodSettings (kept for one release).
@@ -109,6 +117,13 @@ struct MethodFit : FitReport<Scalar> {
   Method method = Method::automatic;
   std::optional<AutoFit<Scalar>> automatic;       ///< Method::automatic only
   std::optional<Diagnostics<Scalar>> diagnostics;  ///< with MethodSettings::diagnose
+  /// The geometric refinement of the method's fit (MethodSettings::refine;
+  /// auto's is in `automatic`).
+  std::optional<RefineResult<Scalar>> refined;
+  /// What the outlier stage excluded (MethodSettings::outliers; `ran` false
+  /// with OutlierMode::none). The calibration, the norm statistics and the
+  /// diagnostics are of the kept samples; n_samples counts them.
+  OutlierReport outliers;
 };
 
 namespace detail {
@@ -181,9 +196,8 @@ Result<RefineResult<Scalar>> refine_method_fit(const Eigen::MatrixBase<Derived>&
   return ref;
 }
 
-}  // namespace detail
-
-/// Fits samples (rows of an N x 3 matrix) with the named method. For the
+/// fit_method without the outlier stage: fits samples (rows of an N x 3
+/// matrix) with the named method. For the
 /// methods without an intersecting plane `plane` keeps its default, `lambda`
 /// is NaN and `k` is normalised as k . m(x) = ||G (x - b)||^2 / field^2 - 1;
 /// the norm statistics are exact. The calibrations are those of the
@@ -199,8 +213,8 @@ Result<RefineResult<Scalar>> refine_method_fit(const Eigen::MatrixBase<Derived>&
 /// and the refinement when the method was refined; for auto, the pipeline's
 /// own last stage (AutoFit::diagnostics, also in `automatic`).
 template <class Scalar, class Derived>
-Result<MethodFit<Scalar>> fit_method(const Eigen::MatrixBase<Derived>& X, Method m,
-                                     const MethodSettings& opt = {}) {
+Result<MethodFit<Scalar>> fit_method_plain(const Eigen::MatrixBase<Derived>& X, Method m,
+                                           const MethodSettings& opt) {
   if (m == Method::automatic) return detail::fit_method_auto<Scalar>(X, opt);
   // Condition once: for the planarity check and the judge's noise (the
   // ALS solve), and for the method itself (except minmax, which reads the
@@ -220,21 +234,98 @@ Result<MethodFit<Scalar>> fit_method(const Eigen::MatrixBase<Derived>& X, Method
     if (opt.refuse_planar && als)
       if (const Error e = check_not_planar<Scalar>(cs.value(), als->noise_sigma)) return e;
   }
-  auto r = m == Method::minmax ? fit_minmax<Scalar>(X, opt.fit)
-                               : detail::fit_conditioned(X, cs.value(), m, opt, als, als_solved);
+  auto r = m == Method::minmax     ? fit_minmax<Scalar>(X, opt.fit)
+           : m == Method::diagonal ? fit_diagonal<Scalar>(X, opt.fit)
+                                   : detail::fit_conditioned(X, cs.value(), m, opt, als, als_solved);
   if (!r) return r.error();
   MethodFit<Scalar> out;
   static_cast<FitReport<Scalar>&>(out) = std::move(r.value());
   out.method = m;
   DiagnoseInputs<Scalar> in;
   if (als && als->noise_sigma > 0) in.noise_sigma = als->noise_sigma;
+  if (opt.als.noise_sigma > 0) in.known_noise = static_cast<Scalar>(opt.als.noise_sigma);
   if (opt.refine) {
     auto ref = detail::refine_method_fit(X, opt, static_cast<FitReport<Scalar>&>(out));
     if (!ref) return ref.error();
-    in.refined = std::move(ref.value());
+    in.refined = ref.value();
+    out.refined = std::move(ref.value());
   }
   if (opt.diagnose) out.diagnostics = diagnose(X, out.calibration, in, opt.diagnostics);
   return out;
+}
+
+/// The verdict of a fit made by fit_method_plain without diagnose, on the
+/// samples it was made on: auto's own judge (diagnose(X, AutoFit)), else
+/// diagnose() with the ALS noise estimate of X and the method's refinement.
+template <class Scalar, class Derived>
+Diagnostics<Scalar> judge_method(const Eigen::MatrixBase<Derived>& X, const MethodFit<Scalar>& f,
+                                 const MethodSettings& opt) {
+  if (f.automatic) return diagnose(X, *f.automatic, opt.diagnostics);
+  DiagnoseInputs<Scalar> in;
+  const auto cs = condition_samples<Scalar>(X);
+  if (cs) {
+    const auto als = solve_als(cs.value());
+    if (als && als->noise_sigma > 0) in.noise_sigma = als->noise_sigma;
+  }
+  in.refined = f.refined;
+  if (opt.als.noise_sigma > 0) in.known_noise = static_cast<Scalar>(opt.als.noise_sigma);
+  return diagnose(X, f.calibration, in, opt.diagnostics);
+}
+
+}  // namespace detail
+
+/// Fits samples (rows of an N x 3 matrix) with the named method. With
+/// opt.outliers automatic (the default) clipped samples and gross outliers
+/// are found and excluded first (fit_robust, robust.hpp; MethodFit::outliers
+/// says which rows and why), and the method fits the rest: every rule of
+/// detail::fit_method_plain then applies to the kept samples, and
+/// the diagnostics report the exclusion. On samples without outliers the
+/// result is the one of all samples, bit for bit.
+template <class Scalar, class Derived>
+Result<MethodFit<Scalar>> fit_method(const Eigen::MatrixBase<Derived>& X, Method m,
+                                     const MethodSettings& opt = {}) {
+  if (opt.outliers == OutlierMode::none) return detail::fit_method_plain<Scalar>(X, m, opt);
+  if (const Error e = opt.robust.validate()) return e;
+  MethodSettings inner = opt;
+  inner.diagnose = false;
+  // Outliers are samples off the ellipsoid: minmax, sphere and diagonal,
+  // which do not model a general one, are trimmed by Li-Griffiths' residuals (their own residuals
+  // are the soft iron they leave out) and fit the kept samples once.
+  const bool ellipsoid = m != Method::minmax && m != Method::sphere && m != Method::diagonal;
+  const Method classifier = ellipsoid ? m : Method::li_griffiths;
+  std::optional<MethodFit<Scalar>> result;
+  Error final_error{};
+  OutlierReport rep;
+  const Error e = fit_robust<Scalar>(
+      X, opt.robust,
+      [&](const auto& Xs) { return detail::fit_method_plain<Scalar>(Xs, classifier, inner); },
+      [&](MethodFit<Scalar>& f, const auto& Xs) {
+        if (!ellipsoid) {
+          auto own = detail::fit_method_plain<Scalar>(Xs, m, inner);
+          if (!own) {
+            final_error = own.error();
+            return;
+          }
+          f = std::move(own.value());
+        }
+        if (opt.diagnose) {
+          f.diagnostics = detail::judge_method(Xs, f, opt);
+          if (f.automatic) f.automatic->diagnostics = f.diagnostics;
+        }
+        result = std::move(f);
+      },
+      rep);
+  // A classifier that cannot fit these samples (Li-Griffiths on data no
+  // ellipsoid fits) leaves the method to fit them all, as without the stage.
+  if ((e || final_error) && !ellipsoid) return detail::fit_method_plain<Scalar>(X, m, opt);
+  if (e) return e;
+  if (final_error) return final_error;
+  if (result->diagnostics) {
+    detail::report_outliers(*result->diagnostics, rep, X.rows());
+    if (result->automatic) result->automatic->diagnostics = result->diagnostics;
+  }
+  result->outliers = std::move(rep);
+  return std::move(*result);
 }
 
 /// fit_method with the method given by name (method_name);
@@ -245,8 +336,8 @@ Result<MethodFit<Scalar>> fit_method(const Eigen::MatrixBase<Derived>& X, const 
   Method m = Method::automatic;
   if (!parse_enum(name, m))
     return make_error(ErrorCode::invalid_argument,
-                      "unknown method; use minmax, sphere, li-griffiths, als, ga, ga-scale-free, "
-                      "plane or auto");
+                      "unknown method; use minmax, sphere, diagonal, li-griffiths, als, ga, "
+                      "ga-scale-free, plane or auto");
   return fit_method<Scalar>(X, m, opt);
 }
 

@@ -11,8 +11,10 @@
 #include <cstring>
 #include <limits>
 #include <optional>
+#include <vector>
 
 #include "magcal/methods/refine.hpp"
+#include "magcal/methods/robust.hpp"
 #include "magcal/quality/coverage.hpp"
 #include "magcal/quality/uncertainty.hpp"
 #include "magcal/scatter.hpp"
@@ -41,9 +43,9 @@ inline const char* verdict_name(Verdict v) { return name_of(v); }
 /// Thresholds of the verdict (member defaults, tuned on bench data:
 /// docs/methods.md, "Diagnostics").
 struct DiagnosticsSettings {
-  /// Below: poor coverage. sqrt(lambda_min / lambda_max) of the sample
-  /// covariance is 1 for full coverage, 0.5 for a hemisphere, ~0.25 for a
-  /// vehicle tilting +-20 deg.
+  /// Below: poor coverage. sqrt(lambda_min / lambda_max) of the covariance
+  /// of the calibrated directions is 1 for full coverage, 0.5 for a
+  /// hemisphere, ~0.25 for a vehicle tilting +-20 deg, whatever the soft iron.
   double min_flatness = 0.45;
   /// Below: poor coverage (of the 26 direction cells of coverage_cells).
   int min_cells = 20;
@@ -58,6 +60,21 @@ struct DiagnosticsSettings {
   double min_thickness_over_noise = 3.0;
   /// Above: degenerate. Condition of the refinement's scaled normal matrix.
   double max_condition = 1e5;
+  /// Below: the advice is more samples (poor coverage at best): 9 parameters
+  /// are not judged from fewer.
+  int min_samples = 50;
+  /// Above: poor fit. The RMS residual over a noise level the calibration did
+  /// not set: the noise the caller gave (AlsSettings::noise_sigma, through
+  /// DiagnoseInputs::known_noise), else the ALS estimate (the consistent
+  /// full-ellipsoid fit, DiagnoseInputs::noise_sigma). A residual this much
+  /// larger is model error: minmax or sphere on soft iron, a disturbance.
+  double max_residual_over_noise = 2.0;
+  /// Scale the predicted heading error by sqrt(tau), tau the integrated
+  /// autocorrelation time of the residuals in log order (the larger of the
+  /// AR(1) estimate (1 + rho) / (1 - rho) and the batch-means estimate),
+  /// at most N / 20: correlated noise carries less information than N
+  /// independent samples.
+  bool correlated_residuals = true;
   /// Attitudes of the predicted heading error.
   UncertaintySettings uncertainty;
 };
@@ -68,17 +85,33 @@ struct Diagnostics {
   Verdict verdict = Verdict::degenerate;
   /// A sentence: what is wrong and what to do (or, when good, the figures);
   /// it does not repeat the verdict. Fixed size, no heap.
-  char reason[400] = {};
+  char reason[640] = {};
   const char* message() const { return reason; }
-  /// Whether the result must be flagged to the user (a warning in Python):
-  /// the samples do not determine the 3-D calibration.
-  bool warns() const { return verdict == Verdict::degenerate; }
+  /// Whether the result must be flagged to the user (a CalibrationWarning in
+  /// Python, a non-zero exit of `magcal fit --strict`): every verdict but good.
+  bool warns() const { return verdict != Verdict::good; }
 
-  std::int64_t n_samples = 0;
+  std::int64_t n_samples = 0;  ///< samples given (outliers included)
+  /// Samples the outlier stage excluded (fit_method with OutlierMode::automatic;
+  /// MethodFit::outliers lists them), of which `clipped` touch a clipped axis.
+  std::int64_t outliers = 0;
+  std::int64_t clipped = 0;
   // Coverage.
-  Scalar flatness = 0;  ///< sqrt(lambda_min / lambda_max) of the sample covariance
-  Vector3<Scalar> thin_axis = Vector3<Scalar>::Zero();  ///< eigenvector of lambda_min (sensor axes)
-  Scalar thickness = 0;  ///< sqrt(lambda_min), input units
+  /// sqrt(lambda_min / lambda_max) of the covariance of the calibrated
+  /// directions G (x - b) / field (1: every direction equally often).
+  Scalar flatness = 0;
+  /// Eigenvector of lambda_min of that covariance (calibrated axes, which are
+  /// the sensor's: G is symmetric).
+  Vector3<Scalar> thin_axis = Vector3<Scalar>::Zero();
+  /// Out-of-plane spread of the raw samples, sqrt(lambda_min) of their
+  /// covariance, input units (the planarity test against the noise).
+  Scalar thickness = 0;
+  /// The noise along that thin axis from second differences in log order
+  /// (1.4826 MAD / sqrt 6), input units, when the log is in time order
+  /// (median step under a tenth of the radius); 0 otherwise. A level
+  /// turntable whose noise is larger out of plane than in it is planar
+  /// against this figure, which an isotropic noise estimate hides.
+  Scalar thin_noise = 0;
   int cells_hit = 0;     ///< direction cells (of cells_total) hit by calibrated samples
   int cells_total = 26;
   std::uint32_t cell_mask = 0;  ///< bit i: cell i of coverage_cell_direction(i) hit
@@ -98,7 +131,13 @@ struct Diagnostics {
   /// Largest hard-iron difference between the calibration and the
   /// alternatives (DiagnoseInputs::alternatives), / radius; NaN without them.
   Scalar disagreement = std::numeric_limits<Scalar>::quiet_NaN();
-  Scalar heading_rms_deg = std::numeric_limits<Scalar>::quiet_NaN();  ///< predicted
+  /// Predicted heading error, deg: the uncertainty's, times sqrt(tau) for
+  /// correlated residuals (DiagnosticsSettings::correlated_residuals).
+  Scalar heading_rms_deg = std::numeric_limits<Scalar>::quiet_NaN();
+  /// Lag-1 autocorrelation of the relative residuals in log order.
+  Scalar residual_correlation = 0;
+  /// N / tau: the independent samples the residuals are worth (N when white).
+  Scalar effective_samples = 0;
   CalibrationUncertainty<Scalar> uncertainty;
 };
 
@@ -108,6 +147,9 @@ template <class Scalar>
 struct DiagnoseInputs {
   /// An independent noise estimate (e.g. ALS's), input units.
   std::optional<Scalar> noise_sigma;
+  /// The sensor's noise as the caller knows it (AlsSettings::noise_sigma),
+  /// input units: the residual is tested against it.
+  std::optional<Scalar> known_noise;
   /// The refinement that produced the calibration (its residual and normal
   /// matrix are the calibration's).
   std::optional<RefineResult<Scalar>> refined;
@@ -146,11 +188,34 @@ template <class Scalar>
 void diagnose_error(Diagnostics<Scalar>& d, const Error& e) {
   d.verdict = e.code == ErrorCode::not_ellipsoid ? Verdict::poor_fit : Verdict::degenerate;
   format_error(e, d.reason, sizeof(d.reason));
+  // The reason does not repeat the verdict: drop the error's "degenerate data: ".
+  const char* prefix = "degenerate data: ";
+  const std::size_t plen = std::strlen(prefix);
+  if (std::strncmp(d.reason, prefix, plen) == 0)
+    std::memmove(d.reason, d.reason + plen, std::strlen(d.reason + plen) + 1);
   if (e.code == ErrorCode::degenerate) {
     const std::size_t len = std::strlen(d.reason);
     std::snprintf(d.reason + len, sizeof(d.reason) - len, "%s",
                   "; fit_reduced_2d gives the hard iron and 2-D soft iron in the rotation plane");
   }
+}
+
+/// The noise along `axis` from second differences in log order, when the
+/// samples are in time order (median step below a tenth of `radius`), else 0.
+template <class Scalar, class Derived>
+Scalar ordered_thin_noise(const Eigen::MatrixBase<Derived>& X, const Vector3<Scalar>& axis,
+                          Scalar radius) {
+  const Eigen::Index N = X.rows();
+  if (N < 20 || !(radius > 0)) return 0;
+  std::vector<Scalar> step, d2;
+  step.reserve(static_cast<std::size_t>(N));
+  d2.reserve(static_cast<std::size_t>(N));
+  auto z = [&](Eigen::Index r) { return axis.dot(X.row(r).transpose().template cast<Scalar>()); };
+  for (Eigen::Index r = 1; r < N; ++r)
+    step.push_back((X.row(r) - X.row(r - 1)).template cast<Scalar>().norm());
+  if (!(median_of(step) < radius / 10)) return 0;
+  for (Eigen::Index r = 1; r + 1 < N; ++r) d2.push_back(std::abs(z(r + 1) - 2 * z(r) + z(r - 1)));
+  return Scalar(1.4826) * median_of(d2) / std::sqrt(Scalar(6));
 }
 
 /// Coverage: the cloud's shape (flatness, thin axis, thickness) and the
@@ -159,14 +224,71 @@ template <class Scalar, class Derived>
 void measure_coverage(const Eigen::MatrixBase<Derived>& X, const ConditionedScatter<Scalar>& cs,
                       const Calibration<Scalar>& cal, Diagnostics<Scalar>& d) {
   const CloudShape<Scalar> shape = cloud_shape(cs);
-  d.flatness = shape.flatness;
-  d.thin_axis = shape.thin_axis;
   d.thickness = shape.thickness;
+  // The directions' covariance in the calibrated frame: the soft iron's
+  // axis ratios do not count as missing coverage.
+  Vector3<Scalar> mean = Vector3<Scalar>::Zero();
+  Matrix3<Scalar> second = Matrix3<Scalar>::Zero();
+  for (Eigen::Index r = 0; r < X.rows(); ++r) {
+    const Vector3<Scalar> x = X.row(r).transpose().template cast<Scalar>();
+    const Vector3<Scalar> y = cal.G * (x - cal.b) / cal.field;
+    mean += y;
+    second.noalias() += y * y.transpose();
+  }
+  const Scalar n = static_cast<Scalar>(X.rows() > 0 ? X.rows() : 1);
+  mean /= n;
+  Matrix3<Scalar> cov = second / n - mean * mean.transpose();
+  cov = (cov + cov.transpose()) / 2;
+  Vector3<Scalar> w = Vector3<Scalar>::Zero();
+  Matrix3<Scalar> V = Matrix3<Scalar>::Identity();
+  jacobi_eigen<Scalar, 3>(cov, w, &V);
+  d.flatness = w[2] > 0 ? std::sqrt(std::max(w[0], Scalar(0)) / w[2]) : Scalar(0);
+  d.thin_axis = V.col(0);
+  d.thin_noise = ordered_thin_noise(X, shape.thin_axis, cal.mean_radius());
   const CellCoverage<Scalar> cells = coverage_cells(X, cal);
   d.cell_mask = cells.mask;
   d.cells_hit = cells.hit;
   d.mean_direction = cells.mean_direction;
   d.radius = cal.mean_radius();
+}
+
+/// tau of the relative residuals |G (x - b)| / field - 1 in log order: the
+/// larger of the AR(1) estimate (1 + rho) / (1 - rho) (rho the lag-1
+/// autocorrelation) and the batch-means estimate (L var(batch means) /
+/// var, batches of L = sqrt(N)), in [1, N / 20]; `rho` returns rho.
+template <class Scalar, class Derived>
+Scalar residual_tau(const Eigen::MatrixBase<Derived>& X, const Calibration<Scalar>& cal, Scalar& rho) {
+  const Eigen::Index N = X.rows();
+  rho = 0;
+  if (N < 40) return Scalar(1);
+  double sum = 0;
+  for (Eigen::Index r = 0; r < N; ++r) sum += static_cast<double>(relative_residual(cal, X.row(r)));
+  const double mean = sum / static_cast<double>(N);
+  const Eigen::Index L = static_cast<Eigen::Index>(std::sqrt(static_cast<double>(N)));
+  const Eigen::Index B = N / L;
+  double var = 0, lag = 0, prev = 0, bsum = 0, bvar = 0;
+  for (Eigen::Index r = 0; r < N; ++r) {
+    const double e = static_cast<double>(relative_residual(cal, X.row(r))) - mean;
+    var += e * e;
+    if (r > 0) lag += e * prev;
+    prev = e;
+    if (r < B * L) {
+      bsum += e;
+      if ((r + 1) % L == 0) {
+        bvar += (bsum / static_cast<double>(L)) * (bsum / static_cast<double>(L));
+        bsum = 0;
+      }
+    }
+  }
+  if (!(var > 0) || !std::isfinite(var)) return Scalar(1);
+  const double r1 = lag / var;
+  rho = static_cast<Scalar>(r1);
+  const double tau_ar = r1 > 0 && r1 < 1 ? (1 + r1) / (1 - r1) : 1.0;
+  const double tau_bm = B > 1 ? static_cast<double>(L) * (bvar / static_cast<double>(B)) /
+                                    (var / static_cast<double>(N))
+                              : 1.0;
+  const double cap = std::max(1.0, static_cast<double>(N) / 20);
+  return static_cast<Scalar>(std::min(cap, std::max(1.0, std::max(tau_ar, tau_bm))));
 }
 
 /// The fit: residual, Gauss-Newton uncertainty (condition, predicted
@@ -238,13 +360,22 @@ void poor_coverage_reason(Diagnostics<Scalar>& d, bool flat, int thin) {
 /// The verdict from the measurements, with its reason: degenerate (not
 /// determined), poor fit, poor coverage, else good, in that order.
 template <class Scalar>
-void judge(Diagnostics<Scalar>& d, const DiagnosticsSettings& set) {
+void judge(Diagnostics<Scalar>& d, const DiagnoseInputs<Scalar>& in, const DiagnosticsSettings& set) {
   const int thin = dominant_axis<Scalar>(d.thin_axis);
   const int o1 = (thin + 1) % 3, o2 = (thin + 2) % 3;
-  const Scalar thick_ratio = d.noise_sigma > 0 ? d.thickness / d.noise_sigma
-                                               : std::numeric_limits<Scalar>::infinity();
+  Scalar thick_ratio = d.noise_sigma > 0 ? d.thickness / d.noise_sigma
+                                         : std::numeric_limits<Scalar>::infinity();
+  if (d.thin_noise > 0) thick_ratio = std::min(thick_ratio, d.thickness / d.thin_noise);
   char* out = d.reason;
   const std::size_t cap = sizeof(d.reason);
+  if (d.n_samples - d.outliers < set.min_samples) {
+    d.verdict = d.uncertainty.determined ? Verdict::poor_coverage : Verdict::degenerate;
+    std::snprintf(out, cap,
+                  "only %lld samples: too few to judge 9 calibration parameters; record more "
+                  "samples (several hundred) while rotating the sensor through all orientations",
+                  static_cast<long long>(d.n_samples - d.outliers));
+    return;
+  }
   if (!d.uncertainty.determined || thick_ratio < static_cast<Scalar>(set.min_thickness_over_noise) ||
       d.condition > static_cast<Scalar>(set.max_condition)) {
     d.verdict = Verdict::degenerate;
@@ -255,6 +386,21 @@ void judge(Diagnostics<Scalar>& d, const DiagnosticsSettings& set) {
                   "soft iron in the rotation plane)",
                   axis_name(thin), static_cast<double>(d.thickness),
                   static_cast<double>(thick_ratio), axis_name(o1), axis_name(o2));
+    return;
+  }
+  // The residual against a noise level the calibration did not set: the
+  // caller's figure, else ALS's estimate (the consistent full-ellipsoid fit).
+  const bool known = in.known_noise && *in.known_noise > 0;
+  const Scalar ref = known ? *in.known_noise : (in.noise_sigma ? *in.noise_sigma : Scalar(0));
+  if (ref > 0 && d.residual_rms > static_cast<Scalar>(set.max_residual_over_noise) * ref) {
+    d.verdict = Verdict::poor_fit;
+    std::snprintf(out, cap,
+                  "the samples scatter by %.2g around this calibration, %.1f times the noise %s "
+                  "(%.2g): its model does not fit them (a method without cross-axis soft iron, a "
+                  "disturbance, a changing field or hard iron, clipping); use method auto, or "
+                  "record again away from iron and currents",
+                  static_cast<double>(d.residual_rms), static_cast<double>(d.residual_rms / ref),
+                  known ? "given" : "the full ellipsoid leaves", static_cast<double>(ref));
     return;
   }
   if (d.residual_relative > static_cast<Scalar>(set.max_residual)) {
@@ -275,11 +421,94 @@ void judge(Diagnostics<Scalar>& d, const DiagnosticsSettings& set) {
     return;
   }
   d.verdict = Verdict::good;
-  std::snprintf(out, cap,
-                "%d of %d direction cells hit, residual %.2f%% of the radius, predicted heading "
-                "error %.2f deg RMS at tilts up to %.0f deg",
-                d.cells_hit, d.cells_total, 100 * static_cast<double>(d.residual_relative),
-                static_cast<double>(d.heading_rms_deg), set.uncertainty.heading.max_tilt_deg);
+  const bool correlated =
+      d.effective_samples > 0 && d.effective_samples < Scalar(0.67) * static_cast<Scalar>(d.n_samples - d.outliers);
+  int len = std::snprintf(out, cap,
+                          "%d of %d direction cells hit, residual %.2f%% of the radius, predicted "
+                          "heading error %.2f deg RMS at tilts up to %.0f deg",
+                          d.cells_hit, d.cells_total, 100 * static_cast<double>(d.residual_relative),
+                          static_cast<double>(d.heading_rms_deg), set.uncertainty.heading.max_tilt_deg);
+  if (correlated && len > 0 && static_cast<std::size_t>(len) < cap)
+    len += std::snprintf(out + len, cap - static_cast<std::size_t>(len),
+                         " (residuals correlated in log order: worth %.0f independent samples)",
+                         static_cast<double>(d.effective_samples));
+  if (len > 0 && static_cast<std::size_t>(len) < cap)
+    std::snprintf(out + len, cap - static_cast<std::size_t>(len), "%s",
+                  "; not included: the rotation between the magnetometer and the vehicle's axes, "
+                  "which magnetometer data alone cannot observe");
+}
+
+/// Adds the outlier stage's exclusions to a verdict made on the kept
+/// samples: the counts, n_samples of all `n` rows, and a sentence before the
+/// reason; a stage that had to stop at max_fraction makes a good or
+/// poor-coverage verdict poor fit.
+template <class Scalar>
+void report_outliers(Diagnostics<Scalar>& d, const OutlierReport& rep, Eigen::Index n) {
+  d.n_samples = static_cast<std::int64_t>(n);
+  d.outliers = rep.count();
+  d.clipped = rep.clipped;
+  char pre[320] = {};
+  int len = 0;
+  const std::size_t cap = sizeof(pre);
+  auto put = [&](const char* fmt, auto... args) {
+    if (len < 0 || static_cast<std::size_t>(len) >= cap) return;
+    const int k = std::snprintf(pre + len, cap - static_cast<std::size_t>(len), fmt, args...);
+    if (k > 0) len += k;
+  };
+  if (rep.capped && rep.clipped_axes != 0 && rep.clipped == 0) {
+    put("%s", "axes clipped (a pile of identical values at");
+    for (int a = 0; a < 3; ++a)
+      if (rep.clipped_axes & (1 << a)) put(" %s = %g", axis_name(a), rep.clip_value[a]);
+    put("%s", ") on too many samples to exclude them: lower the sensor's gain or widen its range; ");
+  }
+  if (rep.count() > 0) {
+    put("%lld of %lld samples excluded (", static_cast<long long>(rep.count()),
+        static_cast<long long>(n));
+    const std::int64_t trimmed = rep.count() - rep.clipped - rep.disturbed;
+    const char* sep = "";
+    if (rep.clipped > 0) {
+      put("%lld clipped at", static_cast<long long>(rep.clipped));
+      for (int a = 0; a < 3; ++a)
+        if (rep.clipped_axes & (1 << a)) put(" %s = %g", axis_name(a), rep.clip_value[a]);
+      sep = "; ";
+    }
+    if (trimmed > 0) {
+      put("%s%lld more than %.1f robust sigmas off the ellipsoid", sep,
+          static_cast<long long>(trimmed), rep.threshold);
+      sep = "; ";
+    }
+    if (rep.disturbed > 0)
+      put("%s%lld in log segments whose hard iron or field strength differ from the rest", sep,
+          static_cast<long long>(rep.disturbed));
+    put("%s", "); ");
+  }
+  if (rep.disturbed > 0 || rep.disturbance_kept) {
+    d.verdict = Verdict::poor_fit;
+    put("the hard iron or the field changed during the recording: rows %lld-%lld disagree with "
+        "the rest by %.1f%% of the field RMS (a motor or other current, the sensor moved near "
+        "iron, a changed field); %s; record again with the disturbance off",
+        static_cast<long long>(rep.disturbed_first), static_cast<long long>(rep.disturbed_last),
+        100 * rep.disturbance,
+        rep.disturbance_kept ? "the calibration uses every sample and is unreliable"
+                             : "the calibration uses the other samples");
+    // The verdict's own reason follows only if it says more than "good".
+    if (len > 0) {
+      std::snprintf(d.reason, sizeof(d.reason), "%s", pre);
+      return;
+    }
+  }
+  if (rep.capped && !(rep.clipped_axes != 0 && rep.clipped == 0) &&
+      (d.verdict == Verdict::good || d.verdict == Verdict::poor_coverage)) {
+    d.verdict = Verdict::poor_fit;
+    put("more than %.0f%% of the samples are off the best ellipsoid (robust sigma %.2g of the "
+        "radius): the field changed during the recording or the log holds several sensors or "
+        "disturbances; record again away from iron and currents; ",
+        100 * rep.max_fraction, rep.sigma);
+  }
+  if (len <= 0) return;
+  char old[sizeof(d.reason)];
+  std::snprintf(old, sizeof(old), "%s", d.reason);
+  std::snprintf(d.reason, sizeof(d.reason), "%s%s", pre, old);
 }
 
 }  // namespace detail
@@ -327,8 +556,15 @@ Diagnostics<Scalar> diagnose(const Eigen::MatrixBase<Derived>& X,
     }
   }
   detail::measure_fit(inputs.refined ? *inputs.refined : evaluated.value(), inputs, set, d);
+  {
+    Scalar rho = 0;
+    const Scalar tau = detail::residual_tau(X, calibration, rho);
+    d.residual_correlation = rho;
+    d.effective_samples = static_cast<Scalar>(X.rows()) / tau;
+    if (set.correlated_residuals) d.heading_rms_deg *= std::sqrt(tau);
+  }
   d.disagreement = detail::hard_iron_disagreement(calibration, inputs, d.radius);
-  detail::judge(d, set);
+  detail::judge(d, inputs, set);
   return d;
 }
 

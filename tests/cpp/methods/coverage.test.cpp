@@ -60,7 +60,7 @@ TEST_CASE("diagnose: verdicts on full, cap and single-plane data", "[methods]") 
     const auto d = auto_verdict(c.X);
     INFO(d.message());
     CHECK(d.verdict == Verdict::poor_coverage);
-    CHECK_FALSE(d.warns());
+    CHECK(d.warns());  // every verdict but good warns
     CHECK(d.cells_hit < 20);
     // The cap is around the sensor's +z axis: the advice names z.
     CHECK(std::abs(d.thin_axis[2]) > 0.9);
@@ -94,7 +94,7 @@ TEST_CASE("diagnose: verdicts on full, cap and single-plane data", "[methods]") 
     const auto d = auto_verdict(X);
     INFO(d.message());
     CHECK(d.verdict == Verdict::poor_fit);
-    CHECK_FALSE(d.warns());
+    CHECK(d.warns());
   }
 }
 
@@ -301,7 +301,7 @@ TEST_CASE("fit_method: names, options, auto", "[methods]") {
   }
   Method m = Method::minmax;
   CHECK_FALSE(parse_method("lsq", m));
-  CHECK(kMethodCount == 8);
+  CHECK(kMethodCount == 9);
   const auto c = make(Coverage::full, 600, 0.01, 3);
   MethodSettings opt;
   opt.ga = GaSettings::fast();
@@ -316,7 +316,11 @@ TEST_CASE("fit_method: names, options, auto", "[methods]") {
     CHECK(r->n_samples == 600);
     CHECK(r->method == static_cast<Method>(i));
     REQUIRE(r->diagnostics);
-    CHECK_FALSE(r->diagnostics->warns());
+    // minmax, sphere and diagonal leave (cross-axis) soft iron out: their
+    // residual is several times the noise, poor fit.
+    const Method mi = static_cast<Method>(i);
+    const bool simple = mi == Method::minmax || mi == Method::sphere || mi == Method::diagonal;
+    CHECK(r->diagnostics->warns() == simple);
     CHECK(r->automatic.has_value() == (static_cast<Method>(i) == Method::automatic));
   }
   CHECK(fit_method<double>(c.X, "nope").code() == ErrorCode::invalid_argument);
@@ -442,6 +446,7 @@ TEST_CASE("fit_method gives each method's own entry point bit for bit", "[method
   opt.fit.field = 48.5;
   opt.ga = GaSettings::fast();
   opt.ga.threads = 1;
+  opt.outliers = OutlierMode::none;  // the entry points have no outlier stage
   auto same = [](const auto& x, const Result<FitReport<double>>& y) {
     REQUIRE(x.ok());
     REQUIRE(y.ok());

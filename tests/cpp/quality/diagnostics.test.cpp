@@ -195,7 +195,10 @@ TEST_CASE("every method: tumble and level turntable, one policy", "[methods][pol
     REQUIRE(t.ok());
     REQUIRE(t->diagnostics);
     INFO("tumble: " << name_of(t->diagnostics->verdict) << ": " << t->diagnostics->message());
-    CHECK_FALSE(t->diagnostics->warns());
+    // minmax, sphere and diagonal leave (cross-axis) soft iron out: poor
+    // fit, which warns.
+    CHECK(t->diagnostics->warns() ==
+          (m == Method::minmax || m == Method::sphere || m == Method::diagonal));
     const auto p = fit_method<double>(table.X, m, opt);
     INFO("turntable: " << (p ? p->diagnostics->message() : p.message().c_str()));
     // Not refused: a calibration flagged degenerate, or the method's own
