@@ -5,6 +5,7 @@
 // docs/robustness.md, "Outliers"; docs/methods.md, "Robust estimation".
 #pragma once
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -46,9 +47,12 @@ struct OutlierSettings {
   /// quantile at which N Gaussian samples would lose 0.05 of a sample on
   /// average (4.06 for N = 1000, 4.56 for 10^4), and never below 3.5.
   double threshold = 0;
-  /// Residuals this small (relative to the radius) are never outliers
-  /// (noise-free data has a MAD of rounding).
-  double min_residual = 1e-4;
+  /// Residuals this small (relative to the radius) are never outliers: a
+  /// sample 10 % off the ellipsoid moves a fit of hundreds by little, and
+  /// trimming real recordings' tails at a few robust sigmas (their misfit is
+  /// structured, not noise) let the trimming lock onto part of the
+  /// directions (wagonwheel + 5 % spikes: 80 deg at 1e-4, 0.11 deg at 0.1).
+  double min_residual = 0.1;
   /// The most the stage may exclude (a fraction of the samples): beyond it
   /// the samples are not one ellipsoid with a few outliers, and the stage
   /// keeps its previous set (OutlierReport::capped; the verdict is poor fit).
@@ -213,6 +217,21 @@ void find_clipping(const Eigen::MatrixBase<Derived>& X, std::vector<char>& exclu
   }
 }
 
+/// The algebraic quadric minimising k^T S k subject to trace(H) = a + b + c
+/// = 1 (a linear constraint: one 10x10 solve), which admits every
+/// ellipsoid; not necessarily an ellipsoid (ellipsoid_to_calibration checks).
+template <class Scalar>
+Result<Vector10<Scalar>> trace_constrained_quadric(const ConditionedScatter<Scalar>& cs) {
+  Vector10<Scalar> e = Vector10<Scalar>::Zero();
+  e.template head<3>().setOnes();
+  const Eigen::LDLT<Matrix10<Scalar>> ldlt(cs.S);
+  if (ldlt.info() != Eigen::Success) return make_error(ErrorCode::degenerate, "singular scatter");
+  const Vector10<Scalar> y = ldlt.solve(e);
+  const Scalar d = e.dot(y);
+  if (!(std::abs(d) > 0) || !y.allFinite()) return make_error(ErrorCode::degenerate, "singular scatter");
+  return Vector10<Scalar>(y / d);
+}
+
 /// Median absolute relative residual of `c` over the scoring rows.
 template <class Scalar, class Derived>
 Scalar median_abs_residual(const Eigen::MatrixBase<Derived>& X, const Calibration<Scalar>& c,
@@ -226,18 +245,21 @@ Scalar median_abs_residual(const Eigen::MatrixBase<Derived>& X, const Calibratio
 }
 
 /// Least median of squares (Rousseeuw 1984) over ellipsoids: the
-/// Li-Griffiths and sphere fits of all usable rows and of random subsets of
+/// trace-constrained algebraic, Li-Griffiths and sphere fits of all usable
+/// rows and of random subsets of
 /// them, scored by the median absolute relative residual over up to 256
 /// evenly spaced usable rows. The number of subsets adapts as in RANSAC
 /// (Fischler and Bolles 1981): with w the fraction of scoring rows within
 /// `threshold` robust sigmas of the best candidate so far, subsets stop once
 /// one of them was clean with probability 0.9999 (1 - (1 - w^m)^k), at most
 /// `subsets`: on clean data the fit of all rows wins and 3 subsets confirm
-/// it. The best is the start of the trimming; none when no candidate converted.
+/// it. Returns the three best candidates and the best fit of all rows (the
+/// starts of the concentration steps; fit_robust keeps the one whose
+/// settled set is the largest); empty when no candidate converted.
 template <class Scalar, class Derived>
-std::optional<Calibration<Scalar>> lmeds_start(const Eigen::MatrixBase<Derived>& X,
-                                               const std::vector<std::int64_t>& usable,
-                                               const OutlierSettings& set, double threshold) {
+std::vector<Calibration<Scalar>> lmeds_start(const Eigen::MatrixBase<Derived>& X,
+                                             const std::vector<std::int64_t>& usable,
+                                             const OutlierSettings& set, double threshold) {
   const std::size_t n = usable.size();
   std::vector<std::int64_t> score_rows;
   const std::size_t step = std::max<std::size_t>(1, n / 256);
@@ -265,30 +287,39 @@ std::optional<Calibration<Scalar>> lmeds_start(const Eigen::MatrixBase<Derived>&
       needed = std::min(needed, static_cast<int>(std::max(3.0, std::min(k, 1e6))));
     }
   };
+  // The three best candidates (by score), kept as alternative starts.
+  std::vector<std::pair<Scalar, Calibration<Scalar>>> top;
+  auto score = [&](const Calibration<Scalar>& c) {
+    const Scalar s = median_abs_residual(X, c, score_rows, buf);
+    if (std::isfinite(s)) {
+      top.emplace_back(s, c);
+      std::sort(top.begin(), top.end(),
+                [](const auto& a, const auto& b) { return a.first < b.first; });
+      if (top.size() > 3) top.pop_back();
+    }
+    if (s < best_score) {
+      best_score = s;
+      best = c;
+      update_needed();
+    }
+  };
   auto consider = [&](const ScatterAccumulator<Scalar>& acc) {
     const auto cs = acc.conditioned();
     if (!cs) return;
+    // The trace-constrained algebraic ellipsoid (any axis ratio; Li-Griffiths
+    // admits ratios up to 2 only).
+    const auto tk = trace_constrained_quadric(cs.value());
+    if (tk) {
+      const auto c = solution_to_calibration<Scalar>(cs.value(), tk.value(), Scalar(1));
+      if (c) score(c.value());
+    }
     const auto lg = solve_li_griffiths(cs.value());
     if (lg) {
       const auto c = solution_to_calibration<Scalar>(cs.value(), lg->k, Scalar(1));
-      if (c) {
-        const Scalar s = median_abs_residual(X, c.value(), score_rows, buf);
-        if (s < best_score) {
-          best_score = s;
-          best = c.value();
-          update_needed();
-        }
-      }
+      if (c) score(c.value());
     }
     const auto sp = fit_sphere(cs.value(), FitSettings{});
-    if (sp) {
-      const Scalar s = median_abs_residual(X, sp->calibration, score_rows, buf);
-      if (s < best_score) {
-        best_score = s;
-        best = sp->calibration;
-        update_needed();
-      }
-    }
+    if (sp) score(sp->calibration);
   };
   {
     ScatterAccumulator<Scalar> all;
@@ -296,6 +327,9 @@ std::optional<Calibration<Scalar>> lmeds_start(const Eigen::MatrixBase<Derived>&
       all.add(Vector3<Scalar>(X.row(static_cast<Eigen::Index>(r)).transpose().template cast<Scalar>()));
     consider(all);
   }
+  // The fit of all rows is a start of its own (with few outliers the
+  // concentration steps from it find the clean set).
+  std::optional<Calibration<Scalar>> all_rows = best;
   if (n > 2 * m) {
     std::vector<std::int64_t> pick(m);
     for (int s = 0; s < needed; ++s) {
@@ -317,7 +351,10 @@ std::optional<Calibration<Scalar>> lmeds_start(const Eigen::MatrixBase<Derived>&
       consider(acc);
     }
   }
-  return best;
+  std::vector<Calibration<Scalar>> out;
+  for (const auto& t : top) out.push_back(t.second);
+  if (all_rows) out.push_back(*all_rows);
+  return out;
 }
 
 /// The rows of X that are not excluded, as a sample matrix of a type the
@@ -506,7 +543,7 @@ Error fit_robust(const Eigen::MatrixBase<Derived>& X, const OutlierSettings& set
   for (std::int64_t r = 0; r < N; ++r)
     if (!clipped[static_cast<std::size_t>(r)]) usable.push_back(r);
   rep.threshold = detail::outlier_threshold(set, static_cast<std::int64_t>(usable.size()));
-  const auto start = detail::lmeds_start<Scalar>(X, usable, set, rep.threshold);
+  const auto starts = detail::lmeds_start<Scalar>(X, usable, set, rep.threshold);
 
   std::vector<Scalar> e(Nu, Scalar(0)), buf;
   buf.reserve(Nu);
@@ -542,7 +579,88 @@ Error fit_robust(const Eigen::MatrixBase<Derived>& X, const OutlierSettings& set
   };
 
   std::vector<char> kept_mask = clipped;  // 1 = excluded
-  if (start) classify(*start, kept_mask);
+  // Concentration steps (Rousseeuw and Van Driessen's C-steps, with the
+  // reweighting of reweighted least squares): refit the cheap algebraic
+  // candidates on the kept rows and keep the rows near the best of them,
+  // until the set settles. A subset's fit is a coarse start; these steps
+  // make it the least-squares fit of the clean rows before the method
+  // (costlier, and swayed by any gross outlier left) sees them. From each
+  // start; the settled set with the largest consensus wins (RANSAC's
+  // criterion: a fit that locked onto part of a real recording's directions
+  // excludes good rows and loses to one that keeps them).
+  auto concentrate = [&](Calibration<Scalar> cur, std::vector<char>& mask, Scalar& sigma_out) {
+    classify(cur, mask);
+    sigma_out = static_cast<Scalar>(rep.sigma);
+    for (int step = 0; step < 8; ++step) {
+      ScatterAccumulator<Scalar> acc;
+      std::vector<std::int64_t> kept_rows;
+      for (const std::int64_t r : usable)
+        if (!mask[static_cast<std::size_t>(r)]) {
+          acc.add(Vector3<Scalar>(X.row(static_cast<Eigen::Index>(r)).transpose().template cast<Scalar>()));
+          kept_rows.push_back(r);
+        }
+      const auto cs = acc.conditioned();
+      if (!cs) break;
+      std::optional<Calibration<Scalar>> next;
+      Scalar next_score = std::numeric_limits<Scalar>::infinity();
+      std::vector<Scalar> sbuf;
+      auto take = [&](const Result<Calibration<Scalar>>& c) {
+        if (!c) return;
+        const Scalar sc = detail::median_abs_residual(X, c.value(), kept_rows, sbuf);
+        if (sc < next_score) {
+          next_score = sc;
+          next = c.value();
+        }
+      };
+      const auto tk = detail::trace_constrained_quadric(cs.value());
+      if (tk) take(solution_to_calibration<Scalar>(cs.value(), tk.value(), Scalar(1)));
+      const auto lg = solve_li_griffiths(cs.value());
+      if (lg) take(solution_to_calibration<Scalar>(cs.value(), lg->k, Scalar(1)));
+      if (!next) break;
+      cur = *next;
+      std::vector<char> m2 = mask;
+      if (!classify(cur, m2)) break;
+      sigma_out = static_cast<Scalar>(rep.sigma);
+      if (m2 == mask) break;
+      mask.swap(m2);
+    }
+    return cur;
+  };
+  if (!starts.empty()) {
+    std::vector<std::vector<char>> masks;
+    std::vector<Calibration<Scalar>> ends;
+    std::vector<Scalar> sig;
+    for (const auto& st : starts) {
+      std::vector<char> m = clipped;
+      Scalar sg = 0;
+      ends.push_back(concentrate(st, m, sg));
+      masks.push_back(std::move(m));
+      sig.push_back(sg);
+    }
+    // One yardstick for every settled fit, in raw units (a relative
+    // residual, or a floor relative to each fit's own radius, favours huge,
+    // nearly flat ellipsoids through an outlier): rows within
+    // max(t sigma, min_residual) R of the tightest settled fit (smallest
+    // sigma R), measured as |e_i| R_i at each fit i.
+    std::size_t tight = 0;
+    for (std::size_t i = 1; i < ends.size(); ++i)
+      if (sig[i] * ends[i].mean_radius() < sig[tight] * ends[tight].mean_radius()) tight = i;
+    const Scalar lim = std::max(static_cast<Scalar>(rep.threshold) * sig[tight], static_cast<Scalar>(set.min_residual)) *
+                       ends[tight].mean_radius();
+    std::size_t pick = 0;
+    std::int64_t pick_count = -1;
+    for (std::size_t i = 0; i < ends.size(); ++i) {
+      const Scalar R = ends[i].mean_radius();
+      std::int64_t cnt = 0;
+      for (const std::int64_t r : usable)
+        cnt += std::abs(detail::relative_residual(ends[i], X.row(static_cast<Eigen::Index>(r)))) * R <= lim;
+      if (cnt > pick_count) {
+        pick_count = cnt;
+        pick = i;
+      }
+    }
+    kept_mask = masks[pick];
+  }
   detail::RowSubset<Derived> sub;
   using FitValue = std::decay_t<decltype(fit(sub.view()).value())>;
   std::optional<FitValue> last;
