@@ -168,14 +168,21 @@ def wrap180(d: np.ndarray) -> np.ndarray:
     return (d + 180.0) % 360.0 - 180.0
 
 
-def heading_errors(G: np.ndarray, b: np.ndarray, K: np.ndarray, b_true: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """Heading errors (deg) of calibration (G, b) at attitudes R (n, 3, 3)."""
+def heading_errors(
+    G: np.ndarray, b: np.ndarray, K: np.ndarray, b_true: np.ndarray, R: np.ndarray, align: bool = True
+) -> np.ndarray:
+    """Heading errors (deg) of calibration (G, b) at attitudes R (n, 3, 3).
+
+    align: remove the best rotation between the calibrated and the true
+    vectors first (what a magnetometer cannot observe); False scores
+    G (x - b) as it is, against the frame of K."""
     m = np.einsum("nji,j->ni", R, field_ned())  # true body field, |m| = 1
     down = R[:, 2, :]  # R^T e_z: NED down in body axes
     x = m @ K.T + b_true
     c = (x - b) @ G.T
-    Q = nearest_rotation(m, c)
-    c = c @ Q.T
+    if align:
+        Q = nearest_rotation(m, c)
+        c = c @ Q.T
     return wrap180(headings(c, down) - headings(m, down))
 
 

@@ -28,6 +28,7 @@ import statistics
 import subprocess
 import sys
 import time
+import warnings
 from typing import Callable, Dict, List, Optional
 
 import numpy as np
@@ -109,12 +110,16 @@ def cxx_bench(path: str, min_time: float) -> Dict[str, float]:
 
 def fits(sizes: List[int], repeats: int, methods: List[str]) -> Dict[int, Dict[str, float]]:
     out: Dict[int, Dict[str, float]] = {}
-    for n in sizes:
-        x = tumble(n, seed=2)
-        out[n] = {}
-        for m in methods:
-            magcal.fit(x[: min(n, 200)], m)  # warm-up (first-call costs)
-            out[n][m] = median_time(lambda: magcal.fit(x, m), repeats)
+    with warnings.catch_warnings():
+        # minmax, sphere and diagonal get "poor fit" on the skewed tumble:
+        # timed here, judged elsewhere.
+        warnings.simplefilter("ignore", magcal.CalibrationWarning)
+        for n in sizes:
+            x = tumble(n, seed=2)
+            out[n] = {}
+            for m in methods:
+                magcal.fit(x[: min(n, 200)], m)  # warm-up (first-call costs)
+                out[n][m] = median_time(lambda: magcal.fit(x, m), repeats)
     return out
 
 

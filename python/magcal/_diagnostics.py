@@ -26,7 +26,7 @@ _AUTO_SKIP = ("report", "scatter", "refined", "li_griffiths", "als", "diagnostic
 def _items(result: Any, settings: Any) -> Dict[str, Callable[[], Any]]:
     r = result
     items: Dict[str, Callable[[], Any]] = {
-        "n_samples": lambda: int(r.n_samples),
+        "n_samples": lambda: int(r.n_samples) + int(r.outliers.count),
         "norm_mean": lambda: plain(r.norm.mean),
         "norm_std": lambda: plain(r.norm.std),
         "norm_spread": lambda: plain(r.norm.spread),
@@ -45,6 +45,7 @@ def _items(result: Any, settings: Any) -> Dict[str, Callable[[], Any]]:
         items["fitness_history"] = lambda: plain(r.ga.history)
     if r.method == _core.Method.ga_scale_free:
         items["quality"] = lambda: str(settings.quality)
+    items["outlier_rows"] = lambda: [int(i) for i in r.outliers.rows]
     a = r.automatic
     items["refined"] = (lambda: a.refined is not None) if a is not None else (lambda: bool(settings.refine))
     d = r.diagnostics

@@ -26,6 +26,7 @@ from ._struct import field_names, is_enum, is_struct
 _SUMMARIES: Dict[str, str] = {
     "minmax": "per-axis offset and scale from the extremes (no cross-axis soft iron)",
     "sphere": "hard iron only: least-squares sphere, G a multiple of the identity",
+    "diagonal": "axis-aligned ellipsoid: hard iron and one scale per axis (no cross-axis soft iron)",
     "li-griffiths": "ellipsoid-specific direct algebraic fit (Li and Griffiths 2004)",
     "als": "adjusted least squares: consistent algebraic fit that also estimates the noise",
     "plane": "ellipsoid fit on one fixed intersecting plane (Eq. 8-21), no search",
@@ -128,7 +129,7 @@ def fit(samples: Any, method: Any = "auto", *, dtype: Any = "float64", **options
     cal = Calibration._from_result(result, settings)
     d = result.diagnostics
     if d is not None and d.warns:
-        warnings.warn(d.reason, CalibrationWarning, stacklevel=2)
+        warnings.warn(f"{d.verdict}: {d.reason}", CalibrationWarning, stacklevel=2)
     return cal
 
 
@@ -159,8 +160,9 @@ def _fit_doc() -> str:
     method_lines = "\n".join(f"    - ``{name!r}``: {summary}." for name, summary in methods().items())
     return f"""Calibrates a three-axis magnetometer from raw samples.
 
-The model is ``calibrated = G (raw - b)`` with G upper triangular (G is K^-1
-of Eq. 2 up to a rotation) and ``|calibrated| = field``. All computation is
+The model is ``calibrated = G (raw - b)`` with G symmetric positive definite
+(the root of H = G^T G: the sensor's own axes; ``cal.triangular()`` for the
+Cholesky factor) and ``|calibrated| = field``. All computation is
 the C++ core's ``fit_method``, without the GIL.
 
 Parameters
@@ -210,9 +212,9 @@ Calibration
 Warns
 -----
 CalibrationWarning
-    When the C++ ``Diagnostics::warns()`` is true (verdict "degenerate":
-    samples that span a single plane; the calibration is determined only
-    near the recorded attitudes).
+    When the C++ ``Diagnostics::warns()`` is true: every verdict but "good"
+    ("poor coverage", "degenerate", "poor fit"). The message is
+    "<verdict>: <reason>"; the calibration is still returned.
 
 Raises
 ------

@@ -3,9 +3,9 @@
 Errors in the input (a missing or empty file, text where numbers belong,
 NaN, too few rows, data that do not determine an ellipsoid) print one line
 on stderr and exit with status 1; a wrong command line exits with 2. A
-calibration that is returned with a warning (verdict ``degenerate``: samples
-spanning a single plane) is printed, and the warning goes to stderr as one
-line ``magcal: warning: ...``.
+calibration that is returned with a warning (every verdict but ``good``) is
+printed, and the warning goes to stderr as one line ``magcal: warning:
+<verdict>: <reason>``; with ``--strict`` the exit status is then 3.
 """
 
 from __future__ import annotations
@@ -115,6 +115,8 @@ def format_report(cal: Calibration, samples: Samples, preset: Optional[str] = No
 
 def _fit_options(args: argparse.Namespace) -> dict:
     opts: dict = {}
+    if getattr(args, "outliers", None) is not None:
+        opts["outliers"] = args.outliers
     ga = args.method in ("ga", "ga-scale-free")
     if not ga:
         for flag, value in (("--preset", args.preset), ("--threads", args.threads)):
@@ -180,6 +182,8 @@ def _run(args: argparse.Namespace, samples: Samples, plot: Optional[str], plot_r
         except OSError as e:
             raise InputError(f"cannot write the plot {plot}: {e.strerror or e}") from None
         print(f"plot      wrote {plot}", file=sys.stderr if args.json else sys.stdout)
+    if getattr(args, "strict", False) and any(issubclass(w.category, CalibrationWarning) for w in caught):
+        return 3
     return 0
 
 
@@ -238,6 +242,15 @@ def _add_fit_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--dtype", choices=["float64", "float32"], default="float64", help="C++ floating-point type")
     o = p.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print the calibration as JSON (Calibration.to_dict())")
+    o.add_argument(
+        "--strict", action="store_true", help="exit with status 3 when the verdict is not good (the result is printed)"
+    )
+    g.add_argument(
+        "--outliers",
+        choices=_core.OutlierMode.names(),
+        default=None,
+        help="auto (default): exclude clipped samples and gross outliers; none: fit every sample",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -94,10 +94,14 @@ void bind_results(py::module_& m, const std::string& sfx) {
                              "What is wrong and what to do (or the figures).")
       .def_property_readonly("warns", &Diagnostics<S>::warns,
                              "The result must be flagged to the user (CalibrationWarning).")
-      .def_readonly("n_samples", &Diagnostics<S>::n_samples, "Samples.")
+      .def_readonly("n_samples", &Diagnostics<S>::n_samples, "Samples given (outliers included).")
+      .def_readonly("outliers", &Diagnostics<S>::outliers, "Samples the outlier stage excluded.")
+      .def_readonly("clipped", &Diagnostics<S>::clipped, "Of them, samples on a clipped axis.")
       .def_readonly("flatness", &Diagnostics<S>::flatness, "sqrt(lambda_min / lambda_max) of the covariance.")
       .def_readonly("thin_axis", &Diagnostics<S>::thin_axis, "Eigenvector of lambda_min.")
       .def_readonly("thickness", &Diagnostics<S>::thickness, "sqrt(lambda_min), input units.")
+      .def_readonly("thin_noise", &Diagnostics<S>::thin_noise,
+                    "Noise along the thin axis from differences in log order (0: not in time order).")
       .def_readonly("cells_hit", &Diagnostics<S>::cells_hit, "Direction cells hit.")
       .def_readonly("cells_total", &Diagnostics<S>::cells_total, "Direction cells.")
       .def_readonly("cell_mask", &Diagnostics<S>::cell_mask, "Bit i: cell i hit.")
@@ -110,6 +114,10 @@ void bind_results(py::module_& m, const std::string& sfx) {
       .def_readonly("disagreement", &Diagnostics<S>::disagreement,
                     "Hard-iron disagreement with the alternatives / radius; NaN without them.")
       .def_readonly("heading_rms_deg", &Diagnostics<S>::heading_rms_deg, "Predicted heading error, deg.")
+      .def_readonly("residual_correlation", &Diagnostics<S>::residual_correlation,
+                    "Lag-1 autocorrelation of the residuals in log order.")
+      .def_readonly("effective_samples", &Diagnostics<S>::effective_samples,
+                    "N / tau: the independent samples the residuals are worth.")
       .def_readonly("uncertainty", &Diagnostics<S>::uncertainty, "CalibrationUncertainty.");
   struct_protocol(dg);
 
@@ -138,6 +146,12 @@ void bind_results(py::module_& m, const std::string& sfx) {
       .def_property_readonly("model_reason", [](const AutoFit<S>& a) { return std::string(a.model_reason); },
                              "Why (a sentence).")
       .def_readonly("scatter", &AutoFit<S>::scatter, "ConditionedScatter.")
+      .def_readonly("known_noise", &AutoFit<S>::known_noise, "The sensor noise the caller gave, 0 if none.")
+      .def_property_readonly("model_heading_deg",
+                             [](const AutoFit<S>& a) {
+                               return std::vector<double>(a.model_heading_deg, a.model_heading_deg + 3);
+                             },
+                             "Predicted heading error of hard iron only, axis-aligned, full (NaN: not compared).")
       .def_readonly("diagnostics", &AutoFit<S>::diagnostics, "Diagnostics of the last stage, or None.");
   struct_protocol(af);
 
@@ -146,7 +160,10 @@ void bind_results(py::module_& m, const std::string& sfx) {
   mf.def_readonly("method", &MethodFit<S>::method, "Method.")
       .def_readonly("automatic", &MethodFit<S>::automatic, "AutoFit (method auto), or None.")
       .def_readonly("diagnostics", &MethodFit<S>::diagnostics,
-                    "Diagnostics of the calibration (MethodSettings.diagnose), or None.");
+                    "Diagnostics of the calibration (MethodSettings.diagnose), or None.")
+      .def_readonly("refined", &MethodFit<S>::refined,
+                    "RefineResult of the method's refinement (MethodSettings.refine), or None.")
+      .def_readonly("outliers", &MethodFit<S>::outliers, "OutlierReport: what the outlier stage excluded.");
   struct_protocol(mf);
 }
 
@@ -161,6 +178,30 @@ void define_results(py::module_& m) {
       .def_readonly("evaluations", &GaResult::evaluations, "Fitness evaluations.")
       .def_readonly("fitness_scale", &GaResult::fitness_scale, "Metropolis normalisation.");
   struct_protocol(ga);
+  using magcal::OutlierReport;
+  py::class_<OutlierReport> orp(m, "OutlierReport", "What the outlier stage excluded (magcal::OutlierReport).");
+  orp.def_readonly("rows", &OutlierReport::rows, "Excluded rows (indices into the samples), ascending.")
+      .def_readonly("clipped", &OutlierReport::clipped, "Rows excluded because an axis was clipped.")
+      .def_readonly("clipped_axes", &OutlierReport::clipped_axes, "Bit i: axis i clipped.")
+      .def_property_readonly("clip_value",
+                             [](const OutlierReport& r) {
+                               return std::vector<double>(r.clip_value, r.clip_value + 3);
+                             },
+                             "The clipped value of each clipped axis.")
+      .def_readonly("rounds", &OutlierReport::rounds, "Fits made by the trimming.")
+      .def_readonly("sigma", &OutlierReport::sigma, "Robust sigma of the relative residual.")
+      .def_readonly("threshold", &OutlierReport::threshold, "Threshold, in robust sigmas.")
+      .def_readonly("capped", &OutlierReport::capped, "max_fraction would have been exceeded.")
+      .def_readonly("max_fraction", &OutlierReport::max_fraction, "OutlierSettings.max_fraction of the run.")
+      .def_readonly("ran", &OutlierReport::ran, "The stage ran.")
+      .def_readonly("planar", &OutlierReport::planar, "The samples span a single plane: only clipping was excluded.")
+      .def_readonly("disturbed", &OutlierReport::disturbed, "Rows of log segments that disagreed (detect_disturbances).")
+      .def_readonly("disturbed_first", &OutlierReport::disturbed_first, "First row of the first such segment, -1 if none.")
+      .def_readonly("disturbed_last", &OutlierReport::disturbed_last, "Last row of the last one, -1 if none.")
+      .def_readonly("disturbance", &OutlierReport::disturbance, "Largest RMS change of the relative residual (field units).")
+      .def_readonly("disturbance_kept", &OutlierReport::disturbance_kept, "Found, but not excludable (under half would remain).")
+      .def_property_readonly("count", &OutlierReport::count, "Excluded rows.");
+  struct_protocol(orp);
   bind_results<double>(m, "");
   bind_results<float>(m, "32");
 }

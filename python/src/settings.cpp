@@ -33,7 +33,9 @@ void define_enums(py::module_& m) {
       .value("refined", AutoModel::refined)
       .value("single_ellipse", AutoModel::single_ellipse)
       .value("algebraic", AutoModel::algebraic)
-      .value("sphere", AutoModel::sphere);
+      .value("sphere", AutoModel::sphere)
+      .value("hard_iron", AutoModel::hard_iron)
+      .value("axis_aligned", AutoModel::axis_aligned);
   bind_enum<AutoStart>(m, "AutoStart", "The start of auto's reported calibration (magcal::AutoStart).")
       .value("none", AutoStart::none)
       .value("als", AutoStart::als)
@@ -44,6 +46,9 @@ void define_enums(py::module_& m) {
       .value("poor_coverage", Verdict::poor_coverage)
       .value("degenerate", Verdict::degenerate)
       .value("poor_fit", Verdict::poor_fit);
+  bind_enum<OutlierMode>(m, "OutlierMode", "Whether fit_method excludes outliers (magcal::OutlierMode).")
+      .value("none", OutlierMode::none, "every finite sample is fitted")
+      .value("automatic", OutlierMode::automatic, "clipped samples and gross outliers are excluded");
   bind_enum<Method>(m, "Method", "The calibration methods of fit_method (magcal::Method).")
       .value("minmax", Method::minmax)
       .value("sphere", Method::sphere)
@@ -52,7 +57,8 @@ void define_enums(py::module_& m) {
       .value("plane", Method::plane)
       .value("ga", Method::ga)
       .value("ga_scale_free", Method::ga_scale_free)
-      .value("automatic", Method::automatic);
+      .value("automatic", Method::automatic)
+      .value("diagonal", Method::diagonal);
   bind_enum<ErrorCode>(m, "ErrorCode", "Why a fit failed (magcal::ErrorCode; CalibrationError.code is its name).")
       .value("ok", ErrorCode::ok)
       .value("too_few_samples", ErrorCode::too_few_samples)
@@ -167,6 +173,12 @@ choices. ``GaSettings()`` equals ``GaSettings.paper()``.
                      "Below: degenerate (out-of-plane spread over the noise).")
       .def_readwrite("max_condition", &DiagnosticsSettings::max_condition,
                      "Above: degenerate (condition of the scaled normal matrix).")
+      .def_readwrite("min_samples", &DiagnosticsSettings::min_samples,
+                     "Below: the advice is more samples (poor coverage at best).")
+      .def_readwrite("max_residual_over_noise", &DiagnosticsSettings::max_residual_over_noise,
+                     "Above: poor fit (RMS residual over the noise the caller gave).")
+      .def_readwrite("correlated_residuals", &DiagnosticsSettings::correlated_residuals,
+                     "Scale the predicted heading error for residuals correlated in log order.")
       .def_readwrite("uncertainty", &DiagnosticsSettings::uncertainty, "UncertaintySettings.");
   struct_protocol(dia);
 
@@ -189,9 +201,37 @@ choices. ``GaSettings()`` equals ``GaSettings.paper()``.
                      "Choose the noise frame by Vuong's test.")
       .def_readwrite("noise_frame_z", &AutoSettings::noise_frame_z,
                      "Vuong's z above which the field frame is kept.")
+      .def_readwrite("choose_parameters", &AutoSettings::choose_parameters,
+                     "On partial coverage, choose hard iron only, axis-aligned or full by predicted error.")
+      .def_readwrite("model_draws", &AutoSettings::model_draws,
+                     "Parameter draws of each model's heading variance in that choice.")
+      .def_readwrite("model_min_flatness", &AutoSettings::model_min_flatness,
+                     "Flatter calibrated directions (a thin band) are not compared.")
+      .def_readwrite("model_margin", &AutoSettings::model_margin,
+                     "A simpler model must predict below this fraction of the full one's error.")
+      .def_readwrite("model_jackknife", &AutoSettings::model_jackknife,
+                     "Groups of the jackknife of each model's variance in that choice.")
       .def_readwrite("diagnose", &AutoSettings::diagnose, "Judge the result as the last stage.")
       .def_readwrite("diagnostics", &AutoSettings::diagnostics, "DiagnosticsSettings.");
   struct_protocol(aut);
+
+  py::class_<OutlierSettings> out(m, "OutlierSettings",
+                                  "Thresholds of the outlier stage (magcal::OutlierSettings).");
+  out.def(py::init<>())
+      .def_readwrite("threshold", &OutlierSettings::threshold,
+                     "Robust sigmas beyond which a sample is an outlier (0: automatic from N).")
+      .def_readwrite("min_residual", &OutlierSettings::min_residual,
+                     "Relative residuals this small are never outliers.")
+      .def_readwrite("max_fraction", &OutlierSettings::max_fraction,
+                     "The most the stage may exclude (beyond: verdict poor fit).")
+      .def_readwrite("max_rounds", &OutlierSettings::max_rounds, "Trimming rounds at most.")
+      .def_readwrite("subsets", &OutlierSettings::subsets,
+                     "Random subsets of the least-median start, at most.")
+      .def_readwrite("subset_size", &OutlierSettings::subset_size, "Samples per subset.")
+      .def_readwrite("subset_seed", &OutlierSettings::subset_seed, "Seed of the subsets.")
+      .def_readwrite("detect_clipping", &OutlierSettings::detect_clipping,
+                     "Exclude samples on a clipped axis value.");
+  struct_protocol(out);
 
   py::class_<MethodSettings> met(m, "MethodSettings", R"doc(Settings of fit_method (magcal::MethodSettings).
 
@@ -213,8 +253,13 @@ defaults) and sets each keyword on it by name.
                      "of a calibration whose diagnostics say degenerate.")
       .def_readwrite("select_noise_frame", &MethodSettings::select_noise_frame,
                      "auto: choose between noise in the sensor and in the field.")
+      .def_readwrite("choose_parameters", &MethodSettings::choose_parameters,
+                     "auto: on partial coverage, choose hard iron only, axis-aligned or full.")
       .def_readwrite("diagnose", &MethodSettings::diagnose, "Judge the calibration (MethodFit.diagnostics).")
-      .def_readwrite("diagnostics", &MethodSettings::diagnostics, "DiagnosticsSettings of the judge.");
+      .def_readwrite("diagnostics", &MethodSettings::diagnostics, "DiagnosticsSettings of the judge.")
+      .def_readwrite("outliers", &MethodSettings::outliers,
+                     "OutlierMode: exclude clipped samples and gross outliers before fitting.")
+      .def_readwrite("robust", &MethodSettings::robust, "OutlierSettings of the outlier stage.");
   struct_protocol(met);
 
   m.def("auto_settings", &auto_settings, py::arg("settings"),

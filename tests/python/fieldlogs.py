@@ -697,6 +697,25 @@ def diag(cal: Any, key: str, default: Any = None) -> Any:
     return default if v is None else v
 
 
+#: An injected row counts for the recall only when the corruption put it
+#: this far (relative to the radius) off the true ellipsoid: magcal never
+#: excludes residuals below OutlierSettings.min_residual (5 %), and an axis
+#: zeroed where it was near zero leaves the sample on the ellipsoid, no
+#: outlier of the model (and harmless).
+DETECTABLE = 0.05
+
+
+def detectable_rows(log: "Log") -> np.ndarray:
+    """The injected rows whose true relative residual |K^-1 (x - b)| / field - 1
+    exceeds DETECTABLE."""
+    if len(log.bad_rows) == 0:
+        return log.bad_rows
+    T = log.truth
+    y = (log.X[log.bad_rows] - T.b) @ np.linalg.inv(T.K).T
+    e = np.abs(np.linalg.norm(y, axis=1) / T.field - 1)
+    return log.bad_rows[e > DETECTABLE]
+
+
 def outlier_recall(cal: Any, bad_rows: np.ndarray) -> float:
     """Fraction of the injected rows reported in diagnostics['outlier_rows'];
     NaN when the key does not exist or nothing was injected."""
@@ -832,7 +851,7 @@ def fit_and_score(case: str, label: str, log: Log, method: str = "auto", options
         rotation_deg=h["rotation_deg"],
         verdict=str(diag(cal, "verdict", "none")),
         predicted=float(diag(cal, "heading_rms_deg", nan)),
-        recall=outlier_recall(cal, log.bad_rows),
+        recall=outlier_recall(cal, detectable_rows(log)),
         false_outliers=false_outliers(cal, log.bad_rows, len(log.X)),
         n_outliers=float(n_out) if n_out is not None else nan,
         warned=warned,

@@ -103,10 +103,10 @@ def test_auto_single_ellipse_is_decided_in_the_core():
     assert "verdict" not in cal.diagnostics and cal.result.diagnostics is None
     assert np.array_equal(cal.G, judged.G) and np.array_equal(cal.b, judged.b)
     assert np.array_equal(np.asarray(cal.G), np.asarray(lg.G)) and np.array_equal(np.asarray(cal.b), np.asarray(lg.b))
-    # Tilting +-20 deg: the refinement, no warning.
+    # Tilting +-20 deg: the refinement, with the poor-coverage warning
+    # (every verdict but good warns).
     Xv, _, _ = A.make_samples(CASE["tilt20"], 1000, 0.01, 1)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", magcal.CalibrationWarning)
+    with pytest.warns(magcal.CalibrationWarning, match="^poor coverage"):
         assert magcal.fit(Xv).diagnostics["model"] == "refined"
 
 
@@ -177,6 +177,20 @@ def test_auto_beats_the_paper_at_small_tilt_in_the_covered_range():
     assert med["auto"] < min(med["ga"], med["li-griffiths"]), med
 
 
+def symmetric_K(K):
+    """K whose inverse is the symmetric root of K^-T K^-1: the frame a fit's G keeps."""
+    G = np.linalg.inv(K)
+    w, V = np.linalg.eigh(G.T @ G)
+    return np.linalg.inv(V @ np.diag(np.sqrt(w)) @ V.T)
+
+
+def quiet_fit(X, **kw):
+    """magcal.fit with the verdict's CalibrationWarning recorded, not raised."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", magcal.CalibrationWarning)
+        return magcal.fit(X, **kw)
+
+
 @pytest.mark.parametrize(
     "case, n, noise", [("full", 1000, 0.01), ("cap70", 1000, 0.01), ("tilt20", 1000, 0.01), ("tilt20", 3000, 0.02)]
 )
@@ -191,9 +205,11 @@ def test_predicted_heading_error_matches_measured_within_1_5(case, n, noise):
     pred, meas = [], []
     for seed in range(16):
         X, K, b = A.make_samples(c, n, noise, 200 + seed)
-        cal = magcal.fit(X)
+        cal = quiet_fit(X)
         pred.append(cal.diagnostics["heading_rms_deg"])
-        e = A.heading_errors(np.asarray(cal.G), np.asarray(cal.b), K, b, R)
+        # The prediction includes the calibrated frame's own uncertainty: the
+        # truth is the symmetric-root frame of K, scored unaligned.
+        e = A.heading_errors(np.asarray(cal.G), np.asarray(cal.b), symmetric_K(K), b, R, align=False)
         meas.append(np.sqrt(np.mean(e**2)))
     ratio = np.sqrt(np.mean(np.square(meas))) / np.sqrt(np.mean(np.square(pred)))
     assert 1 / 1.5 < ratio < 1.5, (ratio, np.mean(meas), np.mean(pred))
@@ -215,10 +231,10 @@ def test_predicted_heading_error_holds_with_noise_in_the_field(cap):
         if cap:
             u[:, 2] = np.abs(u[:, 2])  # a hemisphere
         X = (u + 0.03 * rng.normal(size=u.shape)) @ K.T + b
-        cal = magcal.fit(X)
+        cal = quiet_fit(X)
         field += cal.diagnostics["noise_frame"] == "field"
         pred.append(cal.diagnostics["heading_rms_deg"])
-        e = A.heading_errors(np.asarray(cal.G), np.asarray(cal.b), K, b, R)
+        e = A.heading_errors(np.asarray(cal.G), np.asarray(cal.b), symmetric_K(K), b, R, align=False)
         meas.append(np.sqrt(np.mean(e**2)))
     assert field >= 15
     ratio = np.sqrt(np.mean(np.square(meas))) / np.sqrt(np.mean(np.square(pred)))

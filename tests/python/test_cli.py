@@ -87,6 +87,28 @@ def test_fit_single_plane_warns_in_one_line(tmp_path):
     assert err.count("\n") == 1 and err.startswith("magcal: warning: ") and "Traceback" not in err
 
 
+def test_strict_exits_3_on_any_non_good_verdict_and_outliers_option(tmp_path, samples):
+    # A hemisphere: poor coverage, a warning; --strict makes it exit 3 (the
+    # calibration is still printed). A good log exits 0 with --strict.
+    c = samples.mean(axis=0)
+    half = write_csv(tmp_path / "half.csv", samples[(samples - c)[:, 2] > 0])
+    code, out, err = run("fit", str(half))
+    assert code == 0 and err.startswith("magcal: warning: poor coverage: ")
+    code, out, err = run("fit", str(half), "--strict")
+    assert code == 3 and "verdict   poor coverage" in out
+    good = write_csv(tmp_path / "mag.csv", samples)
+    assert run("fit", str(good), "--strict")[0] == 0
+    # One saturated row: excluded by default, and --outliers none fits it.
+    X = samples.copy()
+    X[7] = 32767.0
+    bad = write_csv(tmp_path / "sat.csv", X)
+    code, out, err = run("fit", str(bad), "--json")
+    d = json.loads(out)
+    assert code == 0 and d["diagnostics"]["outliers"] == 1 and d["diagnostics"]["outlier_rows"] == [7]
+    code, out, err = run("fit", str(bad), "--json", "--outliers", "none")
+    assert json.loads(out)["diagnostics"]["outliers"] == 0
+
+
 def test_fit_json_matches_the_python_api(tmp_path, samples):
     f = write_csv(tmp_path / "mag.csv", samples)
     code, out, err = run("fit", str(f), "--json", "--method", "ga", "--preset", "fast", "--seed", "3", "--field", "48.5")

@@ -57,7 +57,7 @@ def test_result_shape_and_diagnostics(noisy):
     cal = magcal.fit(X, "ga", ga=magcal.GaSettings.fast())
     assert cal.method == "ga"
     assert cal.G.shape == (3, 3) and cal.b.shape == (3,) and cal.G.dtype == np.float64
-    assert np.all(np.tril(cal.G, -1) == 0), "G is upper triangular"
+    assert np.array_equal(cal.G, cal.G.T), "G is symmetric (the root of H = G^T G)"
     assert np.all(np.diag(cal.G) > 0)
     d = cal.diagnostics
     s = magcal.GaSettings.fast()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -88,8 +90,10 @@ def test_integer_input(dtype):
     X, _ = __import__("synth").make(600, seed=11, scale=300.0, offset=(0.5, 0.6, 0.7), noise=0.003)
     xi = np.round(X).astype(dtype)
     assert _core._sample_view(xi) == ("float64", True)
-    a = magcal.fit(xi, "ga", ga=magcal.GaSettings.fast())
-    b = magcal.fit(xi.astype(np.float64), "ga", ga=magcal.GaSettings.fast())
+    with warnings.catch_warnings():  # uint16 wraps the negative values: a verdict, not this test's subject
+        warnings.simplefilter("ignore", magcal.CalibrationWarning)
+        a = magcal.fit(xi, "ga", ga=magcal.GaSettings.fast())
+        b = magcal.fit(xi.astype(np.float64), "ga", ga=magcal.GaSettings.fast())
     assert same(a, b)
     assert a.diagnostics["norm_spread"] < 0.01
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import ast
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -12,7 +14,16 @@ import magcal
 import synth
 from magcal import _core, _fit
 
-NEW_METHODS = ("minmax", "sphere", "li-griffiths", "als", "ga-scale-free", "auto")
+NEW_METHODS = ("minmax", "sphere", "diagonal", "li-griffiths", "als", "ga-scale-free", "auto")
+#: Methods without (cross-axis) soft iron: poor fit on the skewed test data.
+SIMPLE = ("minmax", "sphere", "diagonal")
+
+
+def quiet(fn, *args, **kw):
+    """fn(...) with CalibrationWarnings recorded, not raised (numerics tests)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", magcal.CalibrationWarning)
+        return fn(*args, **kw)
 ELLIPSOID_METHODS = ("li-griffiths", "als", "ga-scale-free", "auto")
 
 
@@ -86,7 +97,8 @@ def test_sphere_and_minmax_cannot_model_skewed_soft_iron(noisy):
     X, truth = noisy
     best = magcal.fit(X, "auto")
     for method in ("minmax", "sphere"):
-        cal = magcal.fit(X, method)
+        with pytest.warns(magcal.CalibrationWarning, match="^poor fit"):
+            cal = magcal.fit(X, method)
         assert cal.diagnostics["norm_spread"] > 3 * best.diagnostics["norm_spread"], method
 
 
@@ -112,10 +124,10 @@ def test_refine_reaches_the_auto_calibration(noisy, method):
 def test_float32_input_and_computation(noisy, method):
     X, truth = noisy
     x32 = np.ascontiguousarray(X, dtype=np.float32)
-    ref = magcal.fit(X, method, **fast(method))
-    in_double = magcal.fit(x32, method, **fast(method))  # float32 read in place, computed in double
+    ref = quiet(magcal.fit, X, method, **fast(method))
+    in_double = quiet(magcal.fit, x32, method, **fast(method))  # float32 read in place, computed in double
     assert in_double.diagnostics["dtype"] == "float64"
-    in_float = magcal.fit(x32, method, dtype="float32", **fast(method))
+    in_float = quiet(magcal.fit, x32, method, dtype="float32", **fast(method))
     assert in_float.diagnostics["dtype"] == "float32"
     for cal in (in_double, in_float):
         assert np.linalg.norm(cal.b - ref.b) < 1e-3 * truth.radius
@@ -138,7 +150,8 @@ def test_auto_verdict_on_full_coverage(noisy):
 def test_auto_verdict_on_a_hemisphere():
     X, _ = synth.make(3000, seed=8, noise=0.005)
     c = X.mean(axis=0)
-    cal = magcal.fit(X[(X - c)[:, 2] > 0], "auto")
+    with pytest.warns(magcal.CalibrationWarning, match="^poor coverage"):  # every non-good verdict warns
+        cal = magcal.fit(X[(X - c)[:, 2] > 0], "auto")
     assert cal.diagnostics["verdict"] == "poor coverage", cal.diagnostics["reason"]
     assert "rotate" in cal.diagnostics["reason"] or "turn" in cal.diagnostics["reason"]
 

@@ -117,7 +117,8 @@ def test_enums_are_the_cpp_tables():
     assert _core.Method.parse("li-griffiths") == _core.Method.li_griffiths
     assert str(_core.Method.automatic) == "auto"
     assert str(_core.Verdict.poor_coverage) == "poor coverage"
-    assert _core.AutoModel.names() == ["refined", "single_ellipse", "algebraic", "sphere"]
+    assert _core.AutoModel.names() == ["refined", "single_ellipse", "algebraic", "sphere", "hard_iron", "axis_aligned"]
+    assert _core.OutlierMode.names() == ["none", "auto"]
     assert _core.ErrorCode.parse("degenerate") == _core.ErrorCode.degenerate
     with pytest.raises(ValueError, match="unknown NoiseFrame 'air'; valid names: sensor, field"):
         _core.NoiseFrame.parse("air")
@@ -236,7 +237,9 @@ def test_level_turntable_warns_for_every_method(method):
     d = cal.result.diagnostics
     assert d is not None and d.warns and d.verdict == _core.Verdict.degenerate
     assert cal.diagnostics["verdict"] == "degenerate" and cal.diagnostics["warns"] is True
-    assert str(caught[0].message) == d.reason == cal.diagnostics["reason"]
+    # The warning is "<verdict>: <reason>"; the reason does not repeat the verdict.
+    assert str(caught[0].message) == f"degenerate: {d.reason}"
+    assert d.reason == cal.diagnostics["reason"] and not d.reason.startswith("degenerate")
     with pytest.raises(magcal.CalibrationError) as info:
         magcal.fit(X, method, refuse_planar=True)
     assert info.value.code == "degenerate"
@@ -249,6 +252,13 @@ def test_level_turntable_warns_for_every_method(method):
 
 @pytest.mark.parametrize("method", METHODS)
 def test_tumble_does_not_warn(method):
+    if method in ("minmax", "sphere", "diagonal"):
+        # They leave (cross-axis) soft iron out: a residual several times the
+        # noise the full ellipsoid leaves is poor fit, which warns.
+        with pytest.warns(magcal.CalibrationWarning, match="^poor fit: .*times the noise"):
+            cal = magcal.fit(tumble(), method)
+        assert cal.result.diagnostics.warns is True
+        return
     with warnings.catch_warnings():
         warnings.simplefilter("error", magcal.CalibrationWarning)
         cal = magcal.fit(tumble(), method)
@@ -268,7 +278,12 @@ def wagonwheel_samples():
 @pytest.mark.parametrize("method, spread", [("minmax", 0.0383), ("sphere", 0.0338)])
 def test_diagnostics_describe_this_calibration(wagonwheel_samples, method, spread):
     X = wagonwheel_samples
-    cal = magcal.fit(X, method)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", magcal.CalibrationWarning)
+        cal = magcal.fit(X, method, outliers="none")
+    # minmax's residual is 2.1 times the noise the full ellipsoid leaves:
+    # poor fit, which warns; sphere's 1.5 times is within the verdict's 2.
+    assert bool(caught) == (method == "minmax"), [str(w.message) for w in caught]
     auto = magcal.fit(X, "auto")
     d = cal.diagnostics
     assert d["norm_spread"] == pytest.approx(spread, abs=5e-4)
@@ -293,6 +308,7 @@ def test_diagnostics_is_a_view_of_the_result(noisy):
     assert d["cells_hit"] == r.diagnostics.cells_hit
     with pytest.raises(TypeError):
         d["verdict"] = "good"  # type: ignore[index]
-    f32 = magcal.fit(X.astype(np.float32), "sphere", dtype="float32")
+    with pytest.warns(magcal.CalibrationWarning, match="^poor fit"):
+        f32 = magcal.fit(X.astype(np.float32), "sphere", dtype="float32")
     assert isinstance(f32.result, _core.MethodFit32) and f32.diagnostics["dtype"] == "float32"
     assert f32.result.calibration.G.dtype == np.float32

@@ -5,6 +5,7 @@ docs/robustness.md lists the cases and the messages."""
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
+import warnings
 
 import numpy as np
 import pytest
@@ -16,11 +17,22 @@ import synth
 FAST = {"ga": {"ga": magcal.GaSettings.fast()}, "ga-scale-free": {"ga": magcal.GaSettings.fast()}}
 METHODS = sorted(magcal.methods())
 #: Reproducibility under rescaling/duplication in double: 1e-9 for every
-#: method (ga-scale-free polishes its GA plane to make it so, docs/robustness.md).
-EXACT: dict = {}
+#: method (ga-scale-free polishes its GA plane to make it so, docs/robustness.md)
+#: but diagonal, whose Levenberg-Marquardt stops at its own tolerance
+#: (3.3e-9 measured at a unit of 1e-9).
+EXACT: dict = {"diagonal": 2e-8}
+
+
+#: Methods without (cross-axis) soft iron: their verdict on this module's
+#: skewed data is poor fit, a CalibrationWarning these numerics tests ignore.
+SIMPLE = ("minmax", "sphere", "diagonal")
 
 
 def fit(X, method, **kw):
+    if method in SIMPLE:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="poor fit", category=magcal.CalibrationWarning)
+            return magcal.fit(X, method, **FAST.get(method, {}), **kw)
     return magcal.fit(X, method, **FAST.get(method, {}), **kw)
 
 
@@ -59,7 +71,7 @@ def test_huge_offset_1e3_radii(method):
     """Hard iron 1000 times the field radius (double): still recovered."""
     X, truth = synth.make(1500, seed=5, scale=1.0, offset=(600.0, -700.0, 400.0), noise=0.0)
     cal = fit(X, method)
-    if method in ("minmax", "sphere"):  # no cross-axis soft iron: only b is close
+    if method in SIMPLE:  # no cross-axis soft iron: only b is close
         assert np.linalg.norm(cal.b - truth.b) < 0.2
         return
     assert np.linalg.norm(cal.b - truth.b) < 1e-6, cal.b - truth.b
@@ -112,7 +124,7 @@ def test_float32_refuses_what_float_cannot_resolve(method):
     assert info.value.code == "numerical_range"
     msg = str(info.value)
     assert "float" in msg and "use double" in msg and "subtract" in msg, msg
-    if method not in ("minmax", "sphere"):
+    if method not in SIMPLE:
         assert np.linalg.norm(fit(X, method).b - truth.b) < 1e-3
 
 
@@ -238,13 +250,17 @@ def test_every_method_from_threads_equals_serial(microtesla, wagonwheel):
 
     def run(job):
         try:
-            return fit(job[0], job[1], dtype=job[2])
+            return magcal.fit(job[0], job[1], dtype=job[2], **FAST.get(job[1], {}))
         except magcal.CalibrationError as e:  # the same error, too
             return (e.code, str(e))
 
-    serial = [run(j) for j in jobs]
-    assert sum(isinstance(r, magcal.Calibration) for r in serial) >= len(jobs) - 4
-    with ThreadPoolExecutor(max_workers=4) as pool:
-        parallel = list(pool.map(run, jobs))
+    # One warnings filter for all threads (catch_warnings is process-global:
+    # entered per thread it races).
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", magcal.CalibrationWarning)
+        serial = [run(j) for j in jobs]
+        assert sum(isinstance(r, magcal.Calibration) for r in serial) >= len(jobs) - 4
+        with ThreadPoolExecutor(max_workers=4) as pool:
+            parallel = list(pool.map(run, jobs))
     for (X, m, dt), a, b in zip(jobs, serial, parallel):
         assert a == b, (m, dt)

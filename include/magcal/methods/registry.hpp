@@ -83,6 +83,10 @@ struct MethodSettings {
   /// For auto: choose between noise in the sensor and noise in the field by
   /// Vuong's likelihood-ratio test (AutoSettings::select_noise_frame).
   bool select_noise_frame = true;
+  /// For auto: on partial coverage, choose hard iron only, axis-aligned or
+  /// the full ellipsoid by predicted heading error
+  /// (AutoSettings::choose_parameters).
+  bool choose_parameters = true;
   /// Judge the result (diagnose(), MethodFit::diagnostics).
   bool diagnose = true;
   DiagnosticsSettings diagnostics;         ///< the verdict's thresholds
@@ -96,8 +100,8 @@ struct MethodSettings {
 using MethodOptions = MethodSettings;
 
 /// The AutoSettings of fit_method(X, Method::automatic, opt): field, ALS,
-/// refinement, refuse_planar, select_noise_frame, diagnose and diagnostics
-/// from `opt`, the other members at their defaults.
+/// refinement, refuse_planar, select_noise_frame, choose_parameters, diagnose
+/// and diagnostics from `opt`, the other members at their defaults.
 inline AutoSettings auto_settings(const MethodSettings& opt) {
   AutoSettings set;
   set.fit = opt.fit;
@@ -105,6 +109,7 @@ inline AutoSettings auto_settings(const MethodSettings& opt) {
   set.als = opt.als;
   set.refuse_planar = opt.refuse_planar;
   set.select_noise_frame = opt.select_noise_frame;
+  set.choose_parameters = opt.choose_parameters;
   set.diagnose = opt.diagnose;
   set.diagnostics = opt.diagnostics;
   return set;

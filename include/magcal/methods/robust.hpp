@@ -20,6 +20,7 @@
 #include "magcal/detail/rng.hpp"
 #include "magcal/methods/li_griffiths.hpp"
 #include "magcal/methods/sphere.hpp"
+#include "magcal/quality/coverage.hpp"
 #include "magcal/model.hpp"
 #include "magcal/report.hpp"
 #include "magcal/result.hpp"
@@ -48,11 +49,13 @@ struct OutlierSettings {
   /// average (4.06 for N = 1000, 4.56 for 10^4), and never below 3.5.
   double threshold = 0;
   /// Residuals this small (relative to the radius) are never outliers: a
-  /// sample 10 % off the ellipsoid moves a fit of hundreds by little, and
+  /// sample 5 % off the ellipsoid moves a fit of hundreds by little, and
   /// trimming real recordings' tails at a few robust sigmas (their misfit is
-  /// structured, not noise) let the trimming lock onto part of the
-  /// directions (wagonwheel + 5 % spikes: 80 deg at 1e-4, 0.11 deg at 0.1).
-  double min_residual = 0.1;
+  /// structured, not noise) excluded 5 % of clean recordings and could lock
+  /// onto part of the directions (wagonwheel + 5 % spikes: 80 deg at 1e-4,
+  /// 0.11 deg at 0.05). A corrupted sample this close to the ellipsoid (an
+  /// axis zeroed where it was near zero) is no outlier of the model.
+  double min_residual = 0.05;
   /// The most the stage may exclude (a fraction of the samples): beyond it
   /// the samples are not one ellipsoid with a few outliers, and the stage
   /// keeps its previous set (OutlierReport::capped; the verdict is poor fit).
@@ -118,6 +121,9 @@ struct OutlierReport {
   double threshold = 0;      ///< in sigmas
   bool capped = false;       ///< more than max_fraction would have been excluded
   double max_fraction = 0;   ///< OutlierSettings::max_fraction of the run
+  /// The samples span a single plane (thinner than 3 robust sigmas): only
+  /// clipping was excluded, no trimming.
+  bool planar = false;
   bool ran = false;          ///< the stage ran (OutlierMode::automatic)
   /// Rows of log segments whose hard iron or field strength disagreed with
   /// the rest (OutlierSettings::detect_disturbances): excluded (they are
@@ -660,6 +666,17 @@ Error fit_robust(const Eigen::MatrixBase<Derived>& X, const OutlierSettings& set
       }
     }
     kept_mask = masks[pick];
+    // Samples that span a single plane (a level turntable) have no
+    // meaningful relative residual off that plane: the fit is free along it
+    // and tiny out-of-plane noise looks like a gross error. When the cloud is
+    // thinner than 3 robust sigmas of the settled fit, only clipping is
+    // excluded (outliers make a cloud thick, so they still are found).
+    const auto cs = condition_samples<Scalar>(X);
+    if (cs && cloud_shape(cs.value()).thickness <
+                  Scalar(3) * sig[pick] * ends[pick].mean_radius()) {
+      kept_mask = clipped;
+      rep.planar = true;
+    }
   }
   detail::RowSubset<Derived> sub;
   using FitValue = std::decay_t<decltype(fit(sub.view()).value())>;
@@ -679,7 +696,7 @@ Error fit_robust(const Eigen::MatrixBase<Derived>& X, const OutlierSettings& set
     last = std::move(r.value());
     last_mask = kept_mask;
     std::vector<char> next = kept_mask;
-    if (!classify(last->calibration, next) || next == kept_mask) break;
+    if (rep.planar || !classify(last->calibration, next) || next == kept_mask) break;
     kept_mask.swap(next);
   }
   // Disturbances: exclude log segments that disagree with the rest and

@@ -211,9 +211,13 @@ Scalar ordered_thin_noise(const Eigen::MatrixBase<Derived>& X, const Vector3<Sca
   step.reserve(static_cast<std::size_t>(N));
   d2.reserve(static_cast<std::size_t>(N));
   auto z = [&](Eigen::Index r) { return axis.dot(X.row(r).transpose().template cast<Scalar>()); };
-  for (Eigen::Index r = 1; r < N; ++r)
-    step.push_back((X.row(r) - X.row(r - 1)).template cast<Scalar>().norm());
-  if (!(median_of(step) < radius / 10)) return 0;
+  // Steps between distinct rows: a log that repeats samples (a sensor read
+  // faster than it updates) or a data set given twice is not thereby ordered.
+  for (Eigen::Index r = 1; r < N; ++r) {
+    const Scalar st = (X.row(r) - X.row(r - 1)).template cast<Scalar>().norm();
+    if (st > 0) step.push_back(st);
+  }
+  if (step.size() < 10 || !(median_of(step) < radius / 10)) return 0;
   for (Eigen::Index r = 1; r + 1 < N; ++r) d2.push_back(std::abs(z(r + 1) - 2 * z(r) + z(r - 1)));
   return Scalar(1.4826) * median_of(d2) / std::sqrt(Scalar(6));
 }
@@ -254,8 +258,9 @@ void measure_coverage(const Eigen::MatrixBase<Derived>& X, const ConditionedScat
 
 /// tau of the relative residuals |G (x - b)| / field - 1 in log order: the
 /// larger of the AR(1) estimate (1 + rho) / (1 - rho) (rho the lag-1
-/// autocorrelation) and the batch-means estimate (L var(batch means) /
-/// var, batches of L = sqrt(N)), in [1, N / 20]; `rho` returns rho.
+/// autocorrelation, used when above 2 / sqrt(N)) and the batch-means
+/// estimate (L var(batch means) / var, batches of L = sqrt(N), used when
+/// above 1 + 2 sqrt(2 / B)), in [1, N / 20]; `rho` returns rho.
 template <class Scalar, class Derived>
 Scalar residual_tau(const Eigen::MatrixBase<Derived>& X, const Calibration<Scalar>& cal, Scalar& rho) {
   const Eigen::Index N = X.rows();
@@ -283,10 +288,14 @@ Scalar residual_tau(const Eigen::MatrixBase<Derived>& X, const Calibration<Scala
   if (!(var > 0) || !std::isfinite(var)) return Scalar(1);
   const double r1 = lag / var;
   rho = static_cast<Scalar>(r1);
-  const double tau_ar = r1 > 0 && r1 < 1 ? (1 + r1) / (1 - r1) : 1.0;
-  const double tau_bm = B > 1 ? static_cast<double>(L) * (bvar / static_cast<double>(B)) /
-                                    (var / static_cast<double>(N))
-                              : 1.0;
+  // Each estimate counts only where it is significant (white residuals
+  // give rho ~ N(0, 1 / N) and tau_bm ~ 1 +- sqrt(2 / B)): no inflation
+  // from the estimates' own noise.
+  const double tau_ar = r1 > 2 / std::sqrt(static_cast<double>(N)) && r1 < 1 ? (1 + r1) / (1 - r1) : 1.0;
+  double tau_bm = B > 1 ? static_cast<double>(L) * (bvar / static_cast<double>(B)) /
+                              (var / static_cast<double>(N))
+                        : 1.0;
+  if (!(tau_bm > 1 + 2 * std::sqrt(2.0 / static_cast<double>(B)))) tau_bm = 1.0;
   const double cap = std::max(1.0, static_cast<double>(N) / 20);
   return static_cast<Scalar>(std::min(cap, std::max(1.0, std::max(tau_ar, tau_bm))));
 }
