@@ -3,9 +3,9 @@
 #pragma once
 
 #define MAGCAL_VERSION_MAJOR 0
-#define MAGCAL_VERSION_MINOR 2
+#define MAGCAL_VERSION_MINOR 3
 #define MAGCAL_VERSION_PATCH 0
-#define MAGCAL_VERSION_STRING "0.2.0"
+#define MAGCAL_VERSION_STRING "0.3.0"
 
 namespace magcal {
 namespace detail {
