@@ -629,7 +629,11 @@ DiagnoseInputs<Scalar> diagnose_inputs(const AutoFit<Scalar>& a) {
   if (a.known_noise > 0) in.known_noise = a.known_noise;
   in.refined = a.refined;
   in.alternatives[0] = a.als;
-  in.alternatives[1] = a.li_griffiths;
+  // Li-Griffiths admits axis ratios up to 2 only (kappa = 4): near that
+  // bound it is biased by its constraint, not by missing coverage, and its
+  // disagreement would call a perfect tumble of a ratio-3 sensor poor.
+  if (a.li_griffiths && detail::calibration_condition(*a.li_griffiths) < Scalar(1.8))
+    in.alternatives[1] = a.li_griffiths;
   return in;
 }
 
