@@ -544,6 +544,7 @@ Error fit_robust(const Eigen::MatrixBase<Derived>& X, const OutlierSettings& set
     rep.clipped = 0;
     rep.capped = rep.clipped_axes != 0;
   }
+  const bool clipping_capped = rep.capped;
   std::vector<std::int64_t> usable;
   usable.reserve(Nu);
   for (std::int64_t r = 0; r < N; ++r)
@@ -678,6 +679,9 @@ Error fit_robust(const Eigen::MatrixBase<Derived>& X, const OutlierSettings& set
       rep.planar = true;
     }
   }
+  // The starts' classifications may have hit max_fraction (a wild start):
+  // only the trimming with the method's own fit below says `capped`.
+  rep.capped = clipping_capped;
   detail::RowSubset<Derived> sub;
   using FitValue = std::decay_t<decltype(fit(sub.view()).value())>;
   std::optional<FitValue> last;
