@@ -299,6 +299,8 @@ class OutlierSettings:
     subset_size: int
     subset_seed: int
     detect_clipping: bool
+    detect_disturbances: bool
+    segment_shift: float
     def __init__(self) -> None: ...
 
 class MethodSettings:

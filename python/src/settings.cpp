@@ -230,7 +230,11 @@ choices. ``GaSettings()`` equals ``GaSettings.paper()``.
       .def_readwrite("subset_size", &OutlierSettings::subset_size, "Samples per subset.")
       .def_readwrite("subset_seed", &OutlierSettings::subset_seed, "Seed of the subsets.")
       .def_readwrite("detect_clipping", &OutlierSettings::detect_clipping,
-                     "Exclude samples on a clipped axis value.");
+                     "Exclude samples on a clipped axis value.")
+      .def_readwrite("detect_disturbances", &OutlierSettings::detect_disturbances,
+                     "Opt-in: test log segments for a consistent hard iron and field strength.")
+      .def_readwrite("segment_shift", &OutlierSettings::segment_shift,
+                     "RMS change (field units) above which a segment disagrees.");
   struct_protocol(out);
 
   py::class_<MethodSettings> met(m, "MethodSettings", R"doc(Settings of fit_method (magcal::MethodSettings).

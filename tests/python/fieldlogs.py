@@ -31,6 +31,8 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from synth import rotation  # a uniformly random rotation (tests/python/synth.py)
+
 FULL_SCALE = 32767.0  # int16 rail, counts
 DIP_DEG = 60.0  # inclination of the Earth field used for the logs and the metric
 
@@ -68,13 +70,6 @@ class Truth:
         return bool(np.allclose(self.K, self.K.T, rtol=0, atol=1e-12 * np.abs(self.K).max()))
 
 
-def rotation(rng: np.random.Generator) -> np.ndarray:
-    """A uniformly random rotation matrix."""
-    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
-    q = q @ np.diag(np.sign(np.diag(r)))
-    if np.linalg.det(q) < 0:
-        q[:, 0] = -q[:, 0]
-    return q
 
 
 def _axis_scales(rng: np.random.Generator, max_ratio: float) -> np.ndarray:

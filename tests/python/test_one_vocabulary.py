@@ -43,6 +43,7 @@ SETTINGS = {
     "UncertaintySettings": "quality/uncertainty.hpp",
     "HeadingTestSettings": "quality/uncertainty.hpp",
     "MethodSettings": "methods/registry.hpp",
+    "OutlierSettings": "methods/robust.hpp",
 }
 
 

@@ -66,5 +66,21 @@ bool largest_pencil_vector(const Eigen::Matrix<Scalar, D, D>& C,
   return true;
 }
 
+/// argmin_y y^T S y subject to e^T y = 1 (one LDLT solve: y = S^-1 e /
+/// e^T S^-1 e), the algebraic fit under a linear normalisation; false when
+/// S is singular for it.
+template <class Scalar, int D>
+bool linear_constrained_minimum(const Eigen::Matrix<Scalar, D, D>& S,
+                                const Eigen::Matrix<Scalar, D, 1>& e,
+                                Eigen::Matrix<Scalar, D, 1>& y) {
+  const Eigen::LDLT<Eigen::Matrix<Scalar, D, D>> ldlt(S);
+  if (ldlt.info() != Eigen::Success) return false;
+  y = ldlt.solve(e);
+  const Scalar d = e.dot(y);
+  if (!(std::abs(d) > 0) || !y.allFinite()) return false;
+  y /= d;
+  return true;
+}
+
 }  // namespace detail
 }  // namespace magcal

@@ -413,13 +413,6 @@ Error choose_model(const AutoSettings& set, const AutoStarts<Scalar>& st, AutoFi
   return Error{};
 }
 
-}  // namespace detail
-
-template <class Scalar, class Derived>
-Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const AutoSettings& set = {});
-
-namespace detail {
-
 /// RMS heading error (deg) of parameter draws of the subspace theta =
 /// theta_0 + T p of the refinement's triangular parameters (T: 9 x P, the
 /// model's parameters p), p ~ N(0, sigma2 (T^T A T)^-1) with A the normal
@@ -705,7 +698,7 @@ Diagnostics<Scalar> diagnose(const Eigen::MatrixBase<Derived>& X, const AutoFit<
 ///     (diagnose(X, AutoFit), AutoFit::diagnostics).
 /// Chosen by measurement (bench/methods_accuracy.cpp, docs/methods.md).
 template <class Scalar, class Derived>
-Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const AutoSettings& set) {
+Result<AutoFit<Scalar>> run_auto(const Eigen::MatrixBase<Derived>& X, const AutoSettings& set = {}) {
   AutoFit<Scalar> out;
   detail::AutoStarts<Scalar> st;
   if (const Error e = detail::condition_and_start(X, set, out, st)) return e;

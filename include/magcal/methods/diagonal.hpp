@@ -10,6 +10,7 @@
 #include <limits>
 #include <optional>
 
+#include "magcal/detail/linalg.hpp"
 #include "magcal/model.hpp"
 #include "magcal/report.hpp"
 #include "magcal/result.hpp"
@@ -33,15 +34,11 @@ Result<Vector10<Scalar>> solve_diagonal(const ConditionedScatter<Scalar>& cs) {
     for (int j = 0; j < 7; ++j) S7(i, j) = cs.S(idx[i], idx[j]);
   Eigen::Matrix<Scalar, 7, 1> e = Eigen::Matrix<Scalar, 7, 1>::Zero();
   e.template head<3>().setOnes();
-  const Eigen::LDLT<Eigen::Matrix<Scalar, 7, 7>> ldlt(S7);
-  if (ldlt.info() != Eigen::Success)
-    return make_error(ErrorCode::degenerate, "the axis-aligned fit is singular for these samples");
-  const Eigen::Matrix<Scalar, 7, 1> y = ldlt.solve(e);
-  const Scalar d = e.dot(y);
-  if (!(std::abs(d) > 0) || !y.allFinite())
+  Eigen::Matrix<Scalar, 7, 1> y;
+  if (!linear_constrained_minimum<Scalar, 7>(S7, e, y))
     return make_error(ErrorCode::degenerate, "the axis-aligned fit is singular for these samples");
   Vector10<Scalar> k = Vector10<Scalar>::Zero();
-  for (int i = 0; i < 7; ++i) k[idx[i]] = y[i] / d;
+  for (int i = 0; i < 7; ++i) k[idx[i]] = y[i];
   return k;
 }
 

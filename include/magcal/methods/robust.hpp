@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "magcal/common.hpp"
+#include "magcal/detail/linalg.hpp"
 #include "magcal/detail/rng.hpp"
 #include "magcal/methods/li_griffiths.hpp"
 #include "magcal/methods/sphere.hpp"
@@ -230,12 +231,10 @@ template <class Scalar>
 Result<Vector10<Scalar>> trace_constrained_quadric(const ConditionedScatter<Scalar>& cs) {
   Vector10<Scalar> e = Vector10<Scalar>::Zero();
   e.template head<3>().setOnes();
-  const Eigen::LDLT<Matrix10<Scalar>> ldlt(cs.S);
-  if (ldlt.info() != Eigen::Success) return make_error(ErrorCode::degenerate, "singular scatter");
-  const Vector10<Scalar> y = ldlt.solve(e);
-  const Scalar d = e.dot(y);
-  if (!(std::abs(d) > 0) || !y.allFinite()) return make_error(ErrorCode::degenerate, "singular scatter");
-  return Vector10<Scalar>(y / d);
+  Vector10<Scalar> y;
+  if (!linear_constrained_minimum<Scalar, 10>(cs.S, e, y))
+    return make_error(ErrorCode::degenerate, "singular scatter");
+  return y;
 }
 
 /// Median absolute relative residual of `c` over the scoring rows.
